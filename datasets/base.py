@@ -1,0 +1,135 @@
+"""The dataset interface: a named, ordered collection of sequences with ground truth.
+
+A :class:`Sequence` knows its frame files but reads them only when asked, so evaluation can read
+ground truth from a root that has ``anno/`` and no images.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable, Iterator, Optional
+
+import cv2
+import numpy as np
+
+from toolkit.errors import ToolkitError
+
+IMAGE_EXTENSIONS = (".jpg", ".jpeg", ".png", ".bmp", ".tif", ".tiff", ".webp")
+
+
+@dataclass
+class Sequence:
+    """One tracking sequence: frames (lazily listed and read) and an N×4 ground truth (NaN allowed)."""
+
+    name: str
+    ground_truth: np.ndarray
+    frame_dir: Optional[Path] = None
+    attributes: dict[str, bool] = field(default_factory=dict)
+    _frame_paths: Optional[list[Path]] = field(default=None, repr=False)
+    frame_filter: Optional[Callable[[list[Path]], list[Path]]] = field(default=None, repr=False, compare=False)
+
+    def __len__(self) -> int:
+        return len(self.ground_truth)
+
+    @property
+    def frame_paths(self) -> list[Path]:
+        if self._frame_paths is None:
+            if self.frame_dir is None:
+                raise ToolkitError(f"sequence {self.name} has no frames")
+            paths = list_images(self.frame_dir)
+            if self.frame_filter is not None:
+                paths = self.frame_filter(paths)
+            if len(paths) != len(self.ground_truth):
+                raise ToolkitError(
+                    f"sequence {self.name}: {len(paths)} images but {len(self.ground_truth)} ground-truth rows",
+                    self.frame_dir,
+                )
+            self._frame_paths = paths
+        return self._frame_paths
+
+    def load_frame(self, index: int) -> np.ndarray:
+        return read_image(self.frame_paths[index])
+
+    def frames(self) -> Iterator[np.ndarray]:
+        for path in self.frame_paths:
+            yield read_image(path)
+
+
+class Dataset:
+    """Sequences in sorted-name order (pysot's iteration order, which fixes summation order too)."""
+
+    def __init__(self, name: str, root: Path, sequences: list[Sequence]):
+        self.name = name
+        self.root = Path(root)
+        self.sequences = sorted(sequences, key=lambda s: s.name)
+        self._by_name = {s.name: s for s in self.sequences}
+
+    def __iter__(self) -> Iterator[Sequence]:
+        return iter(self.sequences)
+
+    def __len__(self) -> int:
+        return len(self.sequences)
+
+    def __getitem__(self, name: str) -> Sequence:
+        try:
+            return self._by_name[name]
+        except KeyError:
+            import difflib
+
+            close = difflib.get_close_matches(name, list(self._by_name), n=3)
+            hint = f"; did you mean {', '.join(close)}?" if close else ""
+            raise ToolkitError(f"dataset {self.name} has no sequence {name!r}{hint}", self.root) from None
+
+    def select(self, names: Optional[list[str]]) -> "Dataset":
+        if not names:
+            return self
+        return Dataset(self.name, self.root, [self[n] for n in names])
+
+    @property
+    def num_frames(self) -> int:
+        return int(sum(len(s) for s in self.sequences))
+
+    def __repr__(self) -> str:
+        return f"Dataset({self.name!r}, root={str(self.root)!r}, {len(self)} sequences)"
+
+
+def list_images(folder: Path) -> list[Path]:
+    """Image files of ``folder`` in sorted order (frame names vary: 000001.jpg, img00001.jpg ...)."""
+    try:
+        entries = os.listdir(folder)
+    except FileNotFoundError:
+        raise ToolkitError("frame folder not found", folder) from None
+    return [folder / e for e in sorted(entries) if e.lower().endswith(IMAGE_EXTENSIONS)]
+
+
+def read_image(path: Path) -> np.ndarray:
+    image = cv2.imread(str(path), cv2.IMREAD_COLOR)
+    if image is None:
+        raise ToolkitError("cannot read image (missing, truncated or not an image)", path)
+    return image
+
+
+def require_root(root: str | os.PathLike | None, dataset: str) -> Path:
+    if root is None:
+        raise ToolkitError(f"dataset {dataset} needs --root DIR")
+    path = Path(root).expanduser()
+    if not path.is_dir():
+        raise ToolkitError(f"dataset root of {dataset} not found", path)
+    return path
+
+
+def read_attributes_json(root: Path) -> dict[str, dict[str, bool]]:
+    """The toolkit's own ``attributes.json`` at a dataset root: ``{seq: {attr: bool}}`` (optional)."""
+    path = root / "attributes.json"
+    if not path.exists():
+        return {}
+    try:
+        data = json.loads(path.read_text())
+    except json.JSONDecodeError as exc:
+        raise ToolkitError(f"invalid JSON: {exc.msg}", path, exc.lineno) from None
+    if not isinstance(data, dict):
+        raise ToolkitError("expected an object {sequence: {attribute: bool}}", path)
+    return {seq: {a: bool(v) for a, v in attrs.items()} for seq, attrs in data.items()}

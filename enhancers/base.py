@@ -1,0 +1,72 @@
+"""The enhancer interface every low-light enhancer implements.
+
+An enhancer maps a uint8 BGR image (H×W×3, any size, as OpenCV reads it) to a uint8 BGR image of the
+same size. Trackers that own their crops may instead call :meth:`Enhancer.enhance_tensor` on a
+batch (N×3×H×W float RGB in [0, 1], the layout learned enhancers work in) and keep the result on
+their device.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from toolkit.errors import ToolkitError
+
+
+class Enhancer:
+    """Base class: subclasses implement ``enhance`` (numpy) and may override ``enhance_tensor``."""
+
+    #: True for enhancers with trained weights (DarkLighter, Zero-DCE); False for LIME, identity.
+    learned: bool = False
+
+    def __init__(self, device: str = "cpu"):
+        self.device = device
+
+    @property
+    def num_parameters(self) -> int:
+        """Number of learned parameters (0 for hand-crafted enhancers)."""
+        module = getattr(self, "model", None)
+        if module is None:
+            return 0
+        return int(sum(p.numel() for p in module.parameters()))
+
+    @property
+    def name(self) -> str:
+        return getattr(type(self), "registered_name", type(self).__name__.lower())
+
+    def __call__(self, bgr: np.ndarray) -> np.ndarray:
+        check_bgr_image(bgr)
+        out = self.enhance(bgr)
+        if out.shape != bgr.shape or out.dtype != np.uint8:
+            raise AssertionError(
+                f"enhancer {self.name} returned {out.dtype} {out.shape} for uint8 {bgr.shape}"
+            )
+        return out
+
+    def enhance(self, bgr: np.ndarray) -> np.ndarray:
+        raise NotImplementedError
+
+    def enhance_tensor(self, rgb: Any) -> Any:
+        """Batched path: N×3×H×W float RGB in [0, 1] → same shape and device.
+
+        The default goes through :meth:`enhance` image by image (uint8 round trip); learned
+        enhancers override it to stay on the tensor's device.
+        """
+        import torch
+
+        if rgb.ndim != 4 or rgb.shape[1] != 3:
+            raise ToolkitError(f"enhance_tensor expects N×3×H×W, got {tuple(rgb.shape)}")
+        images = (rgb.detach().clamp(0, 1) * 255.0).round().to(torch.uint8).permute(0, 2, 3, 1).cpu().numpy()
+        out = np.stack([self(np.ascontiguousarray(img[..., ::-1]))[..., ::-1] for img in images])
+        return torch.from_numpy(np.ascontiguousarray(out)).permute(0, 3, 1, 2).to(rgb.device, rgb.dtype) / 255.0
+
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}(device={self.device!r})"
+
+
+def check_bgr_image(image: np.ndarray) -> None:
+    if not isinstance(image, np.ndarray) or image.dtype != np.uint8 or image.ndim != 3 or image.shape[2] != 3:
+        got = f"{image.dtype} {image.shape}" if isinstance(image, np.ndarray) else type(image).__name__
+        raise ToolkitError(f"enhancers take a uint8 H×W×3 BGR image, got {got}")

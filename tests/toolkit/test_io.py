@@ -1,0 +1,41 @@
+"""Box files: lenient separators, strict values, atomic writes."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from toolkit.errors import ToolkitError
+from toolkit.io import atomic_write_text, format_boxes, read_boxes
+
+
+def test_separators_blank_lines_and_nan(tmp_path):
+    path = tmp_path / "a.txt"
+    path.write_text("1,2,3,4\n\n5\t6\t7\t8\n9 10  11 12\nnan,NaN,1.5,2\n\n\n")
+    boxes = read_boxes(path)
+    assert boxes.shape == (4, 4)
+    assert boxes[1].tolist() == [5, 6, 7, 8] and np.isnan(boxes[3, :2]).all()
+
+
+@pytest.mark.parametrize("content, line, what", [
+    ("1,2,3,4\n5,6,7\n", 2, "expected 4 values, found 3"),
+    ("1,2,3,4\n\n5,6,x,8\n", 3, "not a number: 'x'"),
+])
+def test_bad_rows_name_file_and_line(tmp_path, content, line, what):
+    path = tmp_path / "bad.txt"
+    path.write_text(content)
+    with pytest.raises(ToolkitError) as info:
+        read_boxes(path)
+    assert str(info.value).startswith(f"{path}:{line}: ") and what in str(info.value)
+
+
+def test_missing_file(tmp_path):
+    with pytest.raises(ToolkitError, match="file not found"):
+        read_boxes(tmp_path / "none.txt")
+
+
+def test_round_trip_is_exact(tmp_path):
+    boxes = np.random.default_rng(0).random((50, 4)) * 1000
+    atomic_write_text(tmp_path / "r.txt", format_boxes(boxes))
+    assert np.array_equal(read_boxes(tmp_path / "r.txt"), boxes)
+    assert [p.name for p in tmp_path.iterdir()] == ["r.txt"]  # no temporary left behind

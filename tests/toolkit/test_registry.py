@@ -1,0 +1,79 @@
+"""Registry: registration, duplicates, did-you-mean, keyword factories, entry-point plug-ins."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import textwrap
+
+import pytest
+
+from toolkit.errors import DuplicateNameError, ToolkitError, UnknownNameError
+from toolkit.registry import ENHANCERS, TRACKERS, Registry, create_enhancer, create_tracker
+from tests.conftest import REPO
+
+
+def test_register_and_create_with_keywords():
+    registry = Registry("widget")
+
+    @registry.register("gamma")
+    class Gamma:
+        """A gamma widget."""
+
+        def __init__(self, gamma: float = 0.5):
+            self.gamma = gamma
+
+    assert registry.names() == ["gamma"]
+    assert registry.create("gamma", gamma=0.3).gamma == 0.3
+    assert registry.get("gamma").description == "A gamma widget."
+    with pytest.raises(ToolkitError, match="does not accept"):
+        registry.create("gamma", gama=0.3)
+
+
+def test_duplicate_name_is_an_error():
+    registry = Registry("widget")
+    registry.register("a", lambda: 1)
+    with pytest.raises(DuplicateNameError, match="already registered"):
+        registry.register("a", lambda: 2)
+
+
+def test_unknown_name_suggests_closest_in_one_line():
+    with pytest.raises(UnknownNameError) as info:
+        create_tracker("csrtt")
+    message = str(info.value)
+    assert "'csrt'" in message and "did you mean" in message and "\n" not in message
+
+
+def test_builtins_are_discovered_lazily():
+    assert {"csrt", "kcf", "mosse", "mil"} <= set(TRACKERS.names())
+    assert "identity" in ENHANCERS.names()
+    assert TRACKERS.get("csrt").source == "builtin"
+    assert create_enhancer("identity").learned is False
+
+
+def test_entry_point_plugin_is_discovered(tmp_path):
+    """A third-party package, visible only through its .dist-info, registers an enhancer and a tracker."""
+    pkg = tmp_path / "night_plugin"
+    pkg.mkdir()
+    (pkg / "__init__.py").write_text(textwrap.dedent('''
+        import numpy as np
+        from enhancers.base import Enhancer
+
+        class Brighten(Enhancer):
+            """Doubles every pixel (third-party test plug-in)."""
+            def enhance(self, bgr):
+                return np.clip(bgr.astype(np.int16) * 2, 0, 255).astype(np.uint8)
+    '''))
+    dist = tmp_path / "night_plugin-0.1.dist-info"
+    dist.mkdir()
+    (dist / "METADATA").write_text("Metadata-Version: 2.1\nName: night-plugin\nVersion: 0.1\n")
+    (dist / "entry_points.txt").write_text("[toolkit.enhancers]\nbrighten2x = night_plugin:Brighten\n")
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(tmp_path), str(REPO)]))
+    out = subprocess.run([sys.executable, "-m", "toolkit", "list", "enhancers"], env=env,
+                         capture_output=True, text=True, check=True).stdout
+    assert "brighten2x" in out and "entry point night-plugin" in out
+    code = ("from toolkit.registry import create_enhancer; import numpy as np;"
+            "print(int(create_enhancer('brighten2x')(np.full((2, 3, 3), 60, np.uint8)).max()))")
+    assert subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
+                          check=True).stdout.strip() == "120"

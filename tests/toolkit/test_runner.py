@@ -1,0 +1,114 @@
+"""OPE runner: result format, resume after a killed run, parallel == serial, one-line errors."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import cv2
+import numpy as np
+import pytest
+
+from toolkit.cli import main
+from toolkit.io import read_boxes
+from toolkit.registry import create_dataset
+from toolkit.runner import RunSpec, roi_window, run
+
+
+@pytest.fixture(scope="module")
+def rendered():
+    return create_dataset("rendered", sequences=3, frames=40)
+
+
+def test_result_files_format_and_frame_count(rendered, tmp_path):
+    folders = run(rendered, [RunSpec("kcf", "identity")], tmp_path, progress=False)
+    folder = folders["kcf_identity"]
+    assert folder == tmp_path / "rendered" / "kcf_identity"
+    for seq in rendered:
+        lines = (folder / f"{seq.name}.txt").read_text().splitlines()
+        assert len(lines) == len(seq) == 40
+        assert all(len(line.split(",")) == 4 for line in lines)
+        boxes = read_boxes(folder / f"{seq.name}.txt")
+        assert np.array_equal(boxes[0], seq.ground_truth[0])  # frame 0 is the init box
+        times = read_boxes(folder / f"{seq.name}_time.txt", columns=2)
+        assert times.shape == (40, 2) and (times >= 0).all() and times[1:, 1].sum() > 0
+    assert (folder / "run.json").exists()
+
+
+def test_workers_2_equals_workers_1(rendered, tmp_path):
+    specs = [RunSpec("csrt", "identity"), RunSpec("mosse", "identity", mode="frame")]
+    serial = run(rendered, specs, tmp_path / "serial", workers=1, progress=False)
+    parallel = run(rendered, specs, tmp_path / "parallel", workers=2, progress=False)
+    for name in serial:
+        for seq in rendered:
+            assert (serial[name] / f"{seq.name}.txt").read_bytes() == (parallel[name] / f"{seq.name}.txt").read_bytes()
+
+
+def test_killed_run_leaves_no_partial_file_and_resumes(tmp_path):
+    cmd = [sys.executable, "-m", "toolkit", "run", "--tracker", "mil", "--results", str(tmp_path), "--no-progress"]
+    folder = tmp_path / "rendered" / "mil_identity"
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.time() + 120
+    while not (folder / "render01.txt").exists() and time.time() < deadline and proc.poll() is None:
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    dataset = create_dataset("rendered")
+    finished = [s for s in dataset if (folder / f"{s.name}.txt").exists()]
+    assert 1 <= len(finished) < len(dataset), "the kill should land between sequences"
+    for seq in finished:  # whatever exists is complete
+        assert len(read_boxes(folder / f"{seq.name}.txt")) == len(seq)
+    first = (folder / "render01.txt").stat().st_mtime_ns
+    assert main(cmd[3:]) == 0
+    assert (folder / "render01.txt").stat().st_mtime_ns == first  # finished sequence was skipped
+    for seq in dataset:
+        assert len(read_boxes(folder / f"{seq.name}.txt")) == len(seq)
+    assert not list(folder.glob(".*.tmp"))
+
+
+def test_roi_window_is_square_and_clipped():
+    assert roi_window((100, 100, 20, 20), (480, 640)) == (70, 70, 150, 150)
+    x0, y0, x1, y1 = roi_window((0, 0, 40, 40), (100, 100))
+    assert (x0, y0) == (0, 0) and (x1, y1) == (100, 100)
+
+
+def test_patch_mode_on_a_frame_tracker_is_an_error(capsys, rendered):
+    assert main(["run", "--tracker", "csrt", "--mode", "patch", "--results", "/tmp/never"]) == 2
+    assert "does not crop its own patches" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["run", "--tracker", "csrtt"], "did you mean 'csrt'"),
+    (["run", "--tracker", "csrt", "--enhancer", "identiti"], "did you mean 'identity'"),
+    (["run", "--tracker", "csrt", "--dataset", "uavdark135", "--root", "/no/such/root"], "/no/such/root"),
+    (["run", "--tracker", "csrt", "--weights", "/no/such.pth"], "weights file not found"),
+])
+def test_bad_input_is_one_line_error(capsys, tmp_path, argv, message):
+    assert main(argv + ["--results", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("toolkit: error: ") and message in err and err.count("\n") == 1
+
+
+def test_weights_for_a_tracker_without_weights(capsys, tmp_path):
+    weights = tmp_path / "w.pth"
+    weights.write_bytes(b"\0")
+    assert main(["run", "--tracker", "csrt", "--weights", str(weights), "--results", str(tmp_path)]) == 2
+    assert "has no learned weights" in capsys.readouterr().err
+
+
+def test_unreadable_frame_is_named(capsys, tmp_path):
+    root = tmp_path / "broken"
+    (root / "data_seq" / "seq1").mkdir(parents=True)
+    (root / "anno").mkdir()
+    image = np.full((60, 80, 3), 128, np.uint8)
+    cv2.imwrite(str(root / "data_seq" / "seq1" / "0001.jpg"), image)
+    (root / "data_seq" / "seq1" / "0002.jpg").write_bytes(b"not a jpeg")
+    (root / "anno" / "seq1.txt").write_text("10,10,20,20\n10,10,20,20\n")
+    argv = ["run", "--tracker", "kcf", "--dataset", "uavdark135", "--root", str(root), "--results", str(tmp_path / "r")]
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert "0002.jpg" in err and "cannot read image" in err
+    assert not (tmp_path / "r" / "uavdark135" / "kcf_identity" / "seq1.txt").exists()

@@ -1,0 +1,178 @@
+"""The ``toolkit`` command line: list plug-ins, run OPE, and (in later modules) evaluate and plot.
+
+Every user error surfaces as one line, ``toolkit: error: <file>:<line>: <what>``, and exit code 2;
+``TOOLKIT_DEBUG=1`` shows the traceback instead.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from pathlib import Path
+from typing import Optional
+
+from toolkit.errors import ToolkitError
+
+DEFAULT_DATASET = "rendered"
+DEFAULT_RESULTS = Path("runs")
+
+
+def _csv(value: str) -> list[str]:
+    items = [v.strip() for v in value.split(",") if v.strip()]
+    if not items:
+        raise argparse.ArgumentTypeError("expected a comma-separated list of names")
+    return items
+
+
+def _formatter(prog):
+    return argparse.RawDescriptionHelpFormatter(prog, max_help_position=32)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="toolkit",
+        formatter_class=_formatter,
+        description="Benchmark visual object trackers in the dark, with and without low-light enhancers.",
+        epilog="examples:\n"
+               "  toolkit list\n"
+               "  toolkit run --tracker csrt,kcf --enhancer identity\n"
+               "  toolkit run --tracker csrt --enhancer identity --dataset uavdark135 --root ~/data/UAVDark135\n"
+               "  toolkit demo",
+    )
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    sub.required = True
+
+    p = sub.add_parser("list", help="list registered trackers, enhancers and datasets", formatter_class=_formatter)
+    p.add_argument("kind", nargs="?", choices=["trackers", "enhancers", "datasets"], help="only this kind")
+    p.set_defaults(func=cmd_list)
+
+    p = sub.add_parser("run", formatter_class=_formatter,
+                       help="run trackers × enhancers on a dataset (one-pass evaluation protocol)",
+                       description="Run every tracker × enhancer combination on every sequence. Results go to "
+                                   "RESULTS/<dataset>/<tracker>_<enhancer>/<seq>.txt (x,y,w,h per frame) and "
+                                   "<seq>_time.txt (enhancer and tracker seconds per frame). Finished sequences "
+                                   "are skipped when a run is repeated; --force re-runs them.")
+    add_run_arguments(p)
+    p.set_defaults(func=cmd_run)
+
+    p = sub.add_parser("demo", formatter_class=_formatter,
+                       help="the main job on the embedded default data: run, evaluate, print the table",
+                       description="Run the OpenCV trackers with every available enhancer on the embedded night "
+                                   "data (no download needed) and print how each enhancer changes the score.")
+    p.add_argument("--results", type=Path, default=DEFAULT_RESULTS, help="result folder (default: %(default)s)")
+    p.add_argument("--workers", type=int, default=1, help="parallel processes (default: %(default)s)")
+    p.add_argument("--force", action="store_true", help="re-run finished sequences")
+    p.set_defaults(func=cmd_demo)
+    return parser
+
+
+def add_run_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--tracker", type=_csv, required=True, metavar="T[,T...]", help="tracker name(s), see `toolkit list`")
+    p.add_argument("--enhancer", type=_csv, default=["identity"], metavar="E[,E...]",
+                   help="enhancer name(s) (default: identity)")
+    p.add_argument("--dataset", default=DEFAULT_DATASET, help="dataset name (default: %(default)s, needs no data)")
+    p.add_argument("--root", type=Path, help="dataset root folder (required for real benchmarks)")
+    p.add_argument("--results", type=Path, default=DEFAULT_RESULTS, help="result folder (default: %(default)s)")
+    p.add_argument("--sequences", type=_csv, metavar="a,b", help="only these sequences")
+    p.add_argument("--workers", type=int, default=1, help="parallel processes, one sequence each (default: 1)")
+    p.add_argument("--mode", choices=["patch", "roi", "frame"],
+                   help="where the enhancer acts: the tracker's own crops (patch), a window of 4·sqrt(w·h) "
+                        "around the previous box (roi), or the whole frame; default: patch if the tracker "
+                        "supports it, else roi")
+    p.add_argument("--weights", type=Path, help="tracker weights file")
+    p.add_argument("--enhancer-weights", type=Path, help="enhancer weights file")
+    p.add_argument("--name", help="run folder name (default: <tracker>_<enhancer>; one combination only)")
+    p.add_argument("--force", action="store_true", help="re-run sequences that already have results")
+    p.add_argument("--no-progress", action="store_true", help="no progress bars")
+
+
+def load_dataset(name: str, root: Optional[Path]):
+    from toolkit.registry import create_dataset
+
+    return create_dataset(name, root=root) if root is not None else create_dataset(name)
+
+
+def _weights_param(kind: str, name: str, path: Optional[Path]) -> dict:
+    if path is None:
+        return {}
+    import inspect
+
+    from toolkit.registry import ENHANCERS, TRACKERS
+
+    if not path.is_file():
+        raise ToolkitError(f"{kind} weights file not found", path)
+    registry = TRACKERS if kind == "tracker" else ENHANCERS
+    try:
+        params = inspect.signature(registry.get(name).factory).parameters
+    except (TypeError, ValueError):
+        params = {"weights": None}
+    if "weights" not in params:
+        raise ToolkitError(f"{kind} {name} has no learned weights: --{'weights' if kind == 'tracker' else 'enhancer-weights'} does not apply")
+    return {"weights": str(path)}
+
+
+def specs_from_args(args) -> list:
+    from toolkit.runner import RunSpec
+
+    if args.name and len(args.tracker) * len(args.enhancer) > 1:
+        raise ToolkitError("--name needs exactly one tracker and one enhancer")
+    return [RunSpec(tracker=t, enhancer=e, mode=args.mode, name=args.name,
+                    tracker_params=_weights_param("tracker", t, args.weights),
+                    enhancer_params=_weights_param("enhancer", e, args.enhancer_weights))
+            for t in args.tracker for e in args.enhancer]
+
+
+def cmd_run(args) -> int:
+    from toolkit.runner import run
+
+    if args.workers < 1:
+        raise ToolkitError("--workers must be at least 1")
+    specs = specs_from_args(args)
+    dataset = load_dataset(args.dataset, args.root).select(args.sequences)
+    folders = run(dataset, specs, args.results, workers=args.workers, force=args.force,
+                  progress=not args.no_progress)
+    for name, folder in folders.items():
+        print(f"{name}: {folder}")
+    return 0
+
+
+def cmd_list(args) -> int:
+    from toolkit.registry import DATASETS, ENHANCERS, TRACKERS
+
+    kinds = {"trackers": TRACKERS, "enhancers": ENHANCERS, "datasets": DATASETS}
+    for kind, registry in kinds.items():
+        if args.kind and args.kind != kind:
+            continue
+        print(f"{kind}:")
+        for entry in registry:
+            ok, why = entry.availability()
+            status = "ready" if ok else f"not runnable: {why}"
+            source = "" if entry.source == "builtin" else f" [{entry.source}]"
+            print(f"  {entry.name:<16} {status:<10} {entry.description}{source}")
+    return 0
+
+
+def cmd_demo(args) -> int:
+    from toolkit.demo import demo
+
+    return demo(results=args.results, workers=args.workers, force=args.force)
+
+
+def main(argv: Optional[list[str]] = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return args.func(args) or 0
+    except ToolkitError as exc:
+        if os.environ.get("TOOLKIT_DEBUG"):
+            raise
+        print(f"toolkit: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("toolkit: interrupted (finished sequences are kept; run again to resume)", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

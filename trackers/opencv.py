@@ -1,0 +1,65 @@
+"""OpenCV's classical trackers (opencv-contrib): CSRT, KCF, MOSSE and MIL.
+
+The non-legacy ``cv2.Tracker*`` API is used where OpenCV 5 still has it (CSRT, KCF, MIL); MOSSE only
+exists in ``cv2.legacy``. These trackers take whole frames, so enhancement reaches them through the
+runner's ``roi`` or ``frame`` mode. When OpenCV reports a lost target the previous box is kept,
+which is what the OPE protocol scores (the tracker is never re-initialised).
+"""
+
+from __future__ import annotations
+
+from typing import Callable, Sequence
+
+import cv2
+import numpy as np
+
+from toolkit.errors import ToolkitError
+from toolkit.registry import register_tracker
+from trackers.base import Box, Tracker
+
+
+class OpenCVTracker(Tracker):
+    """Adapter from an OpenCV tracker object to the toolkit's Tracker interface."""
+
+    legacy: bool = False
+
+    def __init__(self) -> None:
+        super().__init__()
+        self._impl = None
+        self._last: Box | None = None
+
+    def _create(self):  # pragma: no cover - overridden
+        raise NotImplementedError
+
+    def init(self, frame: np.ndarray, box: Sequence[float]) -> None:
+        x, y, w, h = (float(v) for v in box)
+        if not (np.isfinite([x, y, w, h]).all() and w > 0 and h > 0):
+            raise ToolkitError(f"{self.name}: cannot initialise on box {box!r} (needs finite w, h > 0)")
+        self._impl = self._create()
+        rect = (x, y, w, h) if self.legacy else tuple(int(round(v)) for v in (x, y, w, h))
+        self._impl.init(frame, rect)
+        self._last = (x, y, w, h)
+
+    def track(self, frame: np.ndarray) -> Box:
+        if self._impl is None:
+            raise ToolkitError(f"{self.name}: track() called before init()")
+        ok, rect = self._impl.update(frame)
+        if ok:
+            self._last = tuple(float(v) for v in rect)
+        return self._last
+
+
+def _opencv_tracker(name: str, doc: str, create: Callable[[], object], legacy: bool = False):
+    cls = type(f"{name.upper()}Tracker", (OpenCVTracker,), {"__doc__": doc, "legacy": legacy,
+                                                             "_create": staticmethod(create)})
+    cls.__module__ = __name__
+    cls.__qualname__ = cls.__name__
+    return register_tracker(name)(cls)
+
+
+CSRTTracker = _opencv_tracker("csrt", "OpenCV CSRT (discriminative correlation filter with channel and spatial reliability).",
+                              cv2.TrackerCSRT.create)
+KCFTracker = _opencv_tracker("kcf", "OpenCV KCF (kernelized correlation filter).", cv2.TrackerKCF.create)
+MILTracker = _opencv_tracker("mil", "OpenCV MIL (multiple-instance learning).", cv2.TrackerMIL.create)
+MOSSETracker = _opencv_tracker("mosse", "OpenCV MOSSE (minimum output sum of squared error filter; cv2.legacy).",
+                               cv2.legacy.TrackerMOSSE_create, legacy=True)
