@@ -82,4 +82,4 @@ def load_rendered(root: str | Path | None = None, sequences: int = 3, frames: in
 
     if not (target / "anno").is_dir():
         build_once(target, build)
-    return load_data_seq_layout("rendered", target)
+    return load_data_seq_layout("rendered_night" if night else "rendered", target)

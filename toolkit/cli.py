@@ -56,6 +56,43 @@ def build_parser() -> argparse.ArgumentParser:
     add_run_arguments(p)
     p.set_defaults(func=cmd_run)
 
+    p = sub.add_parser("eval", formatter_class=_formatter,
+                       help="score run folders against ground truth (success AUC, precision, gains)",
+                       description="Evaluate every run folder in RUNS_DIR (each holding <seq>.txt) against the "
+                                   "dataset's ground truth (only anno/ is read, no images). Writes report.json and "
+                                   "the tables (scores, gains, attributes as .md/.csv/.tex) to --out.")
+    p.add_argument("--dataset", default=DEFAULT_DATASET, help="dataset name (default: %(default)s)")
+    p.add_argument("--root", type=Path, help="dataset root (ground truth under anno/)")
+    p.add_argument("--results", type=Path, metavar="RUNS_DIR",
+                   help="folder of run folders (default: runs/<dataset>)")
+    p.add_argument("--runs", type=_csv, metavar="a,b", help="only these run folders")
+    p.add_argument("--convention", default="pysot", choices=["pysot", "pytracking", "got10k"],
+                   help="metric convention (default: pysot, which UAV papers use)")
+    p.add_argument("--out", type=Path, help="output folder (default: RUNS_DIR)")
+    p.add_argument("--baseline", metavar="RUN", help="compare every run with this one (default: the tracker's identity run)")
+    p.add_argument("--allow-length-mismatch", action="store_true",
+                   help="pad short results with NaN and truncate long ones (recorded in report.json)")
+    p.add_argument("--check", type=Path, metavar="EXPECTED.json",
+                   help="exit 1, listing each metric that moved beyond --tol from this stored report")
+    p.add_argument("--tol", type=float, default=1e-9, help="absolute tolerance for --check (default: %(default)g)")
+    p.set_defaults(func=cmd_eval)
+
+    p = sub.add_parser("plot", formatter_class=_formatter, help="success/precision plots and gain charts",
+                       description="Plot RUNS_DIR/report.json (computed first if absent): success and precision "
+                                   "plots overall and per attribute, and a gain bar chart, as PNG and PDF.")
+    p.add_argument("runs_dir", type=Path, metavar="RUNS_DIR")
+    p.add_argument("--out", type=Path, help="output folder (default: RUNS_DIR/plots)")
+    p.add_argument("--dataset", default=DEFAULT_DATASET, help="dataset, when report.json must be computed")
+    p.add_argument("--root", type=Path, help="dataset root, when report.json must be computed")
+    p.set_defaults(func=cmd_plot)
+
+    p = sub.add_parser("bench", formatter_class=_formatter, help="speed benchmarks against a baseline in the same run")
+    p.add_argument("target", choices=["eval"], help="eval: numba kernels vs pysot's numpy loops, UAVDark135-sized")
+    p.add_argument("--sequences", type=int, default=135)
+    p.add_argument("--frames", type=int, default=930)
+    p.add_argument("--runs", type=int, default=5)
+    p.set_defaults(func=cmd_bench)
+
     p = sub.add_parser("demo", formatter_class=_formatter,
                        help="the main job on the embedded default data: run, evaluate, print the table",
                        description="Run the OpenCV trackers with every available enhancer on the embedded night "
@@ -151,6 +188,69 @@ def cmd_list(args) -> int:
             source = "" if entry.source == "builtin" else f" [{entry.source}]"
             print(f"  {entry.name:<16} {status:<10} {entry.description}{source}")
     return 0
+
+
+def cmd_eval(args) -> int:
+    import json
+
+    from toolkit.evaluation.report import compare_reports, evaluate
+    from toolkit.evaluation.tables import to_markdown, write_tables
+    from toolkit.io import atomic_write_text
+
+    dataset = load_dataset(args.dataset, args.root)
+    runs_dir = args.results or DEFAULT_RESULTS / dataset.name
+    report = evaluate(dataset, runs_dir, runs=args.runs, convention=args.convention, baseline=args.baseline,
+                      allow_length_mismatch=args.allow_length_mismatch)
+    out = args.out or runs_dir
+    atomic_write_text(out / "report.json", json.dumps(report, indent=1) + "\n")
+    tables = write_tables(report, out)
+    print(f"{report['convention']} convention, {dataset.name}: {len(dataset)} sequences, {dataset.num_frames} frames")
+    print(to_markdown(tables["scores"]))
+    if len(tables["gains"]):
+        print(to_markdown(tables["gains"]))
+    print(f"report: {out / 'report.json'}")
+    if args.check:
+        try:
+            expected = json.loads(args.check.read_text())
+        except FileNotFoundError:
+            raise ToolkitError("expected report not found", args.check) from None
+        except json.JSONDecodeError as exc:
+            raise ToolkitError(f"invalid JSON: {exc.msg}", args.check, exc.lineno) from None
+        problems = compare_reports(report, expected, args.tol)
+        if problems:
+            print(f"check FAILED against {args.check}: {len(problems)} value(s) moved beyond {args.tol:g}")
+            for line in problems:
+                print("  " + line)
+            return 1
+        print(f"check passed against {args.check} (tol {args.tol:g})")
+    return 0
+
+
+def cmd_plot(args) -> int:
+    import json
+
+    from toolkit.evaluation.report import evaluate
+    from toolkit.io import atomic_write_text
+    from toolkit.plots import plot_report
+
+    path = args.runs_dir / "report.json"
+    if path.exists():
+        try:
+            report = json.loads(path.read_text())
+        except json.JSONDecodeError as exc:
+            raise ToolkitError(f"invalid JSON: {exc.msg}", path, exc.lineno) from None
+    else:
+        report = evaluate(load_dataset(args.dataset, args.root), args.runs_dir)
+        atomic_write_text(path, json.dumps(report, indent=1) + "\n")
+    paths = plot_report(report, args.out or args.runs_dir / "plots")
+    print(f"{len(paths)} files written to {paths[0].parent}")
+    return 0
+
+
+def cmd_bench(args) -> int:
+    from toolkit.bench import bench_eval
+
+    return bench_eval(sequences=args.sequences, frames=args.frames, runs=args.runs)
 
 
 def cmd_demo(args) -> int:

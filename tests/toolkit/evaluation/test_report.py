@@ -1,0 +1,125 @@
+"""toolkit eval / plot end to end: robust reading, attributes, gains, tables, plots, --check."""
+
+from __future__ import annotations
+
+import json
+import shutil
+
+import numpy as np
+import pytest
+
+from tests.conftest import shared_path
+from toolkit.cli import main
+from toolkit.errors import ToolkitError
+from toolkit.evaluation.report import evaluate
+from toolkit.registry import create_dataset
+
+
+def make_root(tmp_path, gts: dict, attributes=None):
+    root = tmp_path / "data"
+    (root / "anno").mkdir(parents=True)
+    for seq, gt in gts.items():
+        np.savetxt(root / "anno" / f"{seq}.txt", gt, delimiter=",", fmt="%.6g")
+    if attributes:
+        (root / "attributes.json").write_text(json.dumps(attributes))
+    return root
+
+
+def write_run(runs, name, boxes: dict, sep=","):
+    (runs / name).mkdir(parents=True, exist_ok=True)
+    for seq, b in boxes.items():
+        np.savetxt(runs / name / f"{seq}.txt", b, delimiter=sep, fmt="%.6g")
+
+
+@pytest.fixture
+def small(tmp_path):
+    rng = np.random.default_rng(0)
+    gts = {f"s{i}": np.c_[rng.uniform(50, 400, (30, 2)), rng.uniform(10, 60, (30, 2))] for i in range(3)}
+    root = make_root(tmp_path, gts, {"s0": {"IV": True, "FM": False}, "s1": {"IV": True}, "s2": {"IV": False}})
+    runs = tmp_path / "runs"
+    write_run(runs, "csrt_identity", {k: v + rng.normal(0, 6, v.shape) for k, v in gts.items()})
+    write_run(runs, "csrt_mygain", {k: v + rng.normal(0, 2, v.shape) for k, v in gts.items()}, sep="\t")
+    return root, runs, gts
+
+
+def test_attributes_gains_and_split(small):
+    root, runs, _ = small
+    report = evaluate(create_dataset("uavdark135", root=root), runs, baseline="csrt_identity")
+    assert report["dataset"] == {"name": "uavdark135", "root": str(root), "sequences": 3, "frames": 90}
+    a, b = report["runs"]["csrt_identity"], report["runs"]["csrt_mygain"]
+    assert (a["tracker"], a["enhancer"]) == ("csrt", "identity")
+    assert (b["tracker"], b["enhancer"]) == ("csrt_mygain", None)  # unknown enhancer: folder name kept
+    iv = a["attributes"]["IV"]
+    assert iv["sequences"] == 2 and "FM" not in a["attributes"]  # carried by no sequence: no group
+    per = a["per_sequence"]
+    assert iv["success_auc"] == pytest.approx(np.mean([per["s0"]["success_auc"], per["s1"]["success_auc"]]), abs=1e-15)
+    gains = {(g["run"], g["subset"]): g for g in report["gains"]}
+    g = gains[("csrt_mygain", "ALL")]
+    assert g["success_gain_pct"] == pytest.approx((b["overall"]["success_auc"] / a["overall"]["success_auc"] - 1) * 100)
+    assert ("csrt_mygain", "IV") in gains
+
+
+def test_derived_attributes_when_none_given(tmp_path):
+    gt = np.array([[0, 0, 10, 10], [30, 0, 10, 10]], float)  # 30 px jump; 100-pixel box
+    root = make_root(tmp_path, {"a": gt})
+    write_run(tmp_path / "runs", "r", {"a": gt})
+    report = evaluate(create_dataset("uavdark135", root=root), tmp_path / "runs")
+    assert report["attributes_derived"] is True
+    assert set(report["runs"]["r"]["attributes"]) == {"FM", "LR"}
+
+
+def test_length_mismatch_and_missing_file(small, tmp_path):
+    root, runs, gts = small
+    dataset = create_dataset("uavdark135", root=root)
+    write_run(runs, "short", {k: v[:-2] for k, v in gts.items()})
+    with pytest.raises(ToolkitError, match="result has 28 rows but the ground truth has 30"):
+        evaluate(dataset, runs, runs=["short"])
+    report = evaluate(dataset, runs, runs=["short"], allow_length_mismatch=True)
+    assert report["runs"]["short"]["length_adjustments"]["s0"] == {"result_rows": 28, "gt_rows": 30}
+    (runs / "short" / "s1.txt").unlink()
+    with pytest.raises(ToolkitError, match="run short has no result for sequence s1"):
+        evaluate(dataset, runs, runs=["short"], allow_length_mismatch=True)
+
+
+def test_malformed_result_is_one_line_error(small, capsys):
+    root, runs, _ = small
+    (runs / "csrt_identity" / "s1.txt").write_text("1,2,3,4\n5,6,seven,8\n")
+    code = main(["eval", "--dataset", "uavdark135", "--root", str(root), "--results", str(runs)])
+    err = capsys.readouterr().err
+    assert code == 2 and "s1.txt:2: not a number: 'seven'" in err and err.count("\n") == 1
+
+
+def test_tables_and_plots_written(small, tmp_path):
+    root, runs, _ = small
+    out = tmp_path / "out"
+    assert main(["eval", "--dataset", "uavdark135", "--root", str(root), "--results", str(runs),
+                 "--out", str(out), "--baseline", "csrt_identity"]) == 0
+    for name in ("scores", "gains", "attributes"):
+        for ext in ("md", "csv", "tex"):
+            assert (out / f"{name}.{ext}").stat().st_size > 0
+    assert "csrt_mygain" in (out / "gains.md").read_text()
+    shutil.copy(out / "report.json", runs / "report.json")
+    assert main(["plot", str(runs), "--out", str(tmp_path / "plots")]) == 0
+    pngs = sorted(p.name for p in (tmp_path / "plots").glob("*.png"))
+    assert pngs == ["gains.png", "precision_ALL.png", "precision_IV.png", "success_ALL.png", "success_IV.png"]
+    assert all((tmp_path / "plots" / p).stat().st_size > 10_000 for p in pngs)
+    assert (tmp_path / "plots" / "success_ALL.pdf").read_bytes().startswith(b"%PDF")
+
+
+def test_check_passes_on_itself_and_fails_when_a_result_moves(tmp_path, capsys):
+    fixture = shared_path("reference", "eval_pysot")
+    runs = tmp_path / "results"
+    shutil.copytree(fixture / "results", runs)
+    argv = ["eval", "--dataset", "uavdark135", "--root", str(fixture), "--results", str(runs)]
+    assert main(argv + ["--out", str(tmp_path / "ref")]) == 0
+    expected = tmp_path / "ref" / "report.json"
+    assert main(argv + ["--out", str(tmp_path / "a"), "--check", str(expected)]) == 0
+    path = runs / "run_b" / "person4_1.txt"
+    lines = path.read_text().splitlines()
+    lines[5:60] = ["0,0,1,1"] * 55
+    path.write_text("\n".join(lines) + "\n")
+    capsys.readouterr()
+    assert main(argv + ["--out", str(tmp_path / "b"), "--check", str(expected)]) == 1
+    out = capsys.readouterr().out
+    assert "check FAILED" in out and "/runs/run_b/overall/success_auc" in out
+    assert "/runs/run_a/" not in out

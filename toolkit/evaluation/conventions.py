@@ -1,0 +1,120 @@
+"""The three OPE conventions in use, as data plus the few rules the kernels do not cover.
+
+- ``pysot`` (STVIR/pysot ``toolkit/``, and vision4robotics' UAV fork used by UAV papers): the
+  default; reproduced bit for bit (``../shared/reference/README.md`` §3).
+- ``pytracking`` (``pytracking/analysis/extract_results.py``, dataset type ``uav``): frame 0 is
+  overwritten with the ground truth, zero-size predictions repeat the previous box, NaN or
+  negative-size predictions are rejected, all four GT values must be > 0, torch's float64 overlap
+  thresholds, per-sequence curves stored in float32 (§5).
+- ``got10k`` (got-10k/toolkit ``ExperimentUAV123``): frame 0 overwritten, frames whose GT has a NaN
+  dropped from numerator and denominator, ``eps`` added to the union, normalised error divided by
+  max(1, GT size) after subtracting (§6).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from toolkit.errors import ToolkitError
+from toolkit.evaluation import kernels
+
+PRECISION_THRESHOLDS = np.arange(0, 51, 1).astype(np.float64)  # pixels, compared with <=
+NORM_PRECISION_THRESHOLDS = np.arange(0, 51, 1) / 100  # exactly k/100 (not k*0.01)
+PRECISION_INDEX = 20  # precision at 20 px, normalised precision at 0.20
+
+
+def _torch_overlap_thresholds() -> np.ndarray:
+    import torch  # pytracking's thresholds are torch.arange's float64 values, not numpy's
+
+    return torch.arange(0, 1.05, 0.05, dtype=torch.float64).numpy().copy()
+
+
+@dataclass(frozen=True)
+class Convention:
+    name: str
+    code: int
+    success_thresholds: np.ndarray
+    overwrite_first_frame: bool
+    drop_nan_gt_frames: bool
+    float32_curves: bool
+
+    def prepare(self, gt: np.ndarray, result: np.ndarray, path, allow_length_mismatch: bool):
+        """Align a result with its ground truth under this convention.
+
+        Returns (gt, result, denominator, note) where note says what was padded or truncated.
+        """
+        note = None
+        if len(result) != len(gt):
+            if not allow_length_mismatch:
+                raise ToolkitError(f"result has {len(result)} rows but the ground truth has {len(gt)} "
+                                   "(use --allow-length-mismatch to pad with NaN / truncate)", path)
+            note = {"result_rows": int(len(result)), "gt_rows": int(len(gt))}
+            if self.name == "got10k":  # truncate both to the shorter
+                k = min(len(gt), len(result))
+                gt, result = gt[:k], result[:k]
+            else:
+                fill = 0.0 if self.name == "pytracking" else np.nan
+                padded = np.full_like(gt, fill)
+                k = min(len(gt), len(result))
+                padded[:k] = result[:k]
+                result = padded
+        result = np.array(result, dtype=np.float64, copy=True)
+        gt = np.asarray(gt, dtype=np.float64)
+        if self.name == "pytracking":
+            bad = np.isnan(result).any(axis=1) | (result[:, 2] < 0) | (result[:, 3] < 0)
+            if bad.any():
+                row = int(np.flatnonzero(bad)[0]) + 1
+                raise ToolkitError("the pytracking convention rejects NaN or negative-size predictions", path, row)
+            for i in range(1, len(result)):  # zero-size predictions repeat the previous box
+                if result[i, 2] == 0 or result[i, 3] == 0:
+                    result[i] = result[i - 1]
+        if self.overwrite_first_frame and len(result):
+            result[0] = gt[0]
+        if self.drop_nan_gt_frames:
+            keep = ~np.isnan(gt).any(axis=1)
+            gt, result = gt[keep], result[keep]
+        return np.ascontiguousarray(gt), np.ascontiguousarray(result), float(len(gt)), note
+
+    def curves(self, gt: np.ndarray, result: np.ndarray, denominator: float):
+        success, precision, norm = kernels.sequence_curves(
+            gt, result, self.code, self.success_thresholds, PRECISION_THRESHOLDS,
+            NORM_PRECISION_THRESHOLDS, denominator)
+        if self.float32_curves:
+            success, precision, norm = (c.astype(np.float32) for c in (success, precision, norm))
+        return success, precision, norm
+
+    def summarise(self, success: np.ndarray, precision: np.ndarray, norm: np.ndarray) -> dict:
+        """Overall numbers from (n_seq × k) curve matrices, rows in sorted sequence order."""
+        if self.name == "pytracking":
+            success_mean = success.mean(axis=0, dtype=np.float32)
+            auc = float(success_mean.mean(dtype=np.float32))
+        elif self.name == "got10k":
+            success_mean = success.mean(axis=0)
+            auc = float(success_mean.mean())
+        else:  # pysot: mean of the whole matrix (numpy's pairwise order) and axis-0 running means
+            success_mean = success.mean(axis=0)
+            auc = float(np.mean(success))
+        precision_mean = precision.mean(axis=0)
+        norm_mean = norm.mean(axis=0)
+        return {"success_auc": auc,
+                "precision_20px": float(precision_mean[PRECISION_INDEX]),
+                "norm_precision_0.20": float(norm_mean[PRECISION_INDEX]),
+                "success_curve": [float(v) for v in success_mean],
+                "precision_curve": [float(v) for v in precision_mean],
+                "norm_precision_curve": [float(v) for v in norm_mean]}
+
+
+CONVENTIONS = {
+    "pysot": Convention("pysot", kernels.PYSOT, np.arange(0, 1.05, 0.05), False, False, False),
+    "pytracking": Convention("pytracking", kernels.PYTRACKING, _torch_overlap_thresholds(), True, False, True),
+    "got10k": Convention("got10k", kernels.GOT10K, np.linspace(0, 1, 21), True, True, False),
+}
+
+
+def get_convention(name: str) -> Convention:
+    try:
+        return CONVENTIONS[name]
+    except KeyError:
+        raise ToolkitError(f"unknown convention {name!r} (choose from {', '.join(CONVENTIONS)})") from None

@@ -1,0 +1,204 @@
+"""Scores every run folder against a dataset's ground truth and builds ``report.json``.
+
+The report's schema is stable (outside scripts read it); see the README. Sequences are taken in
+sorted name order, which fixes pysot's summation order and so its exact bits.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+from typing import Optional
+
+import numpy as np
+
+from datasets.base import Dataset
+from toolkit.errors import ToolkitError
+from toolkit.evaluation.conventions import get_convention
+from toolkit.io import read_boxes
+
+FM_PIXELS = 20.0  # UAV123: fast motion = centre moves > 20 px between consecutive frames
+LR_PIXELS = 400.0  # UAV123: low resolution = some box has fewer than 400 pixels
+
+
+def derived_attributes(gt: np.ndarray) -> dict[str, bool]:
+    """FM and LR from the ground truth alone, with the UAV123 definitions."""
+    valid = (gt[:, 2] > 0) & (gt[:, 3] > 0)
+    centre = gt[:, :2] + gt[:, 2:] / 2
+    step = np.linalg.norm(np.diff(centre, axis=0), axis=1)
+    both = valid[1:] & valid[:-1]
+    fm = bool(np.any(step[both] > FM_PIXELS)) if both.any() else False
+    area = gt[valid, 2] * gt[valid, 3]
+    return {"FM": fm, "LR": bool(np.any(area < LR_PIXELS))}
+
+
+def discover_runs(runs_dir: Path, only: Optional[list[str]] = None) -> list[str]:
+    if not runs_dir.is_dir():
+        raise ToolkitError("results folder not found", runs_dir)
+    found = sorted(p.name for p in runs_dir.iterdir()
+                   if p.is_dir() and not p.name.startswith(".") and any(p.glob("*.txt")))
+    if only:
+        missing = [r for r in only if r not in found]
+        if missing:
+            raise ToolkitError(f"no run folder {', '.join(missing)} (found: {', '.join(found) or 'none'})", runs_dir)
+        return list(only)
+    if not found:
+        raise ToolkitError("no run folders with <seq>.txt result files", runs_dir)
+    return found
+
+
+def split_run_name(run: str, folder: Path) -> tuple[str, Optional[str]]:
+    """(tracker, enhancer) from run.json, or from ``<tracker>_<enhancer>`` when both are registered."""
+    meta_path = folder / "run.json"
+    if meta_path.exists():
+        try:
+            meta = json.loads(meta_path.read_text())
+            return str(meta["tracker"]), meta.get("enhancer")
+        except (json.JSONDecodeError, KeyError):
+            pass
+    from toolkit.registry import ENHANCERS, TRACKERS
+
+    for i in range(len(run) - 1, 0, -1):
+        if run[i] == "_" and run[:i] in TRACKERS and run[i + 1:] in ENHANCERS:
+            return run[:i], run[i + 1:]
+    return run, None
+
+
+def _timings(folder: Path, sequences: list[str]) -> dict:
+    enh, trk = [], []
+    for seq in sequences:
+        path = folder / f"{seq}_time.txt"
+        if not path.exists():
+            return {"fps": None, "enhancer_ms": None, "tracker_ms": None}
+        times = read_boxes(path, columns=2)
+        enh.append(times[1:, 0])  # frame 0 is initialisation, not tracking
+        trk.append(times[1:, 1])
+    e, t = np.concatenate(enh), np.concatenate(trk)
+    if len(e) == 0:
+        return {"fps": None, "enhancer_ms": None, "tracker_ms": None}
+    total = float(np.sum(e) + np.sum(t))
+    return {"fps": len(e) / total if total > 0 else None,
+            "enhancer_ms": float(np.mean(e) * 1000), "tracker_ms": float(np.mean(t) * 1000)}
+
+
+def evaluate(dataset: Dataset, runs_dir: Path, runs: Optional[list[str]] = None, convention: str = "pysot",
+             baseline: Optional[str] = None, allow_length_mismatch: bool = False) -> dict:
+    conv = get_convention(convention)
+    runs_dir = Path(runs_dir)
+    run_names = discover_runs(runs_dir, runs)
+    sequences = dataset.sequences
+    names = [s.name for s in sequences]
+
+    provided = any(s.attributes for s in sequences)
+    attributes = {s.name: (s.attributes if provided else derived_attributes(s.ground_truth)) for s in sequences}
+    groups = {"ALL": names}
+    for attr in sorted({a for flags in attributes.values() for a, v in flags.items() if v}):
+        groups[attr] = [n for n in names if attributes[n].get(attr)]
+
+    report = {"convention": conv.name,
+              "dataset": {"name": dataset.name, "root": str(dataset.root), "sequences": len(sequences),
+                          "frames": dataset.num_frames},
+              "attributes_derived": not provided,
+              "attribute_sequences": {g: len(v) for g, v in groups.items() if g != "ALL"},
+              "runs": {}, "gains": []}
+    for run in run_names:
+        folder = runs_dir / run
+        curves, per_sequence, adjustments = {}, {}, {}
+        for seq in sequences:
+            path = folder / f"{seq.name}.txt"
+            if not path.exists():
+                raise ToolkitError(f"run {run} has no result for sequence {seq.name}", path)
+            gt, result, denominator, note = conv.prepare(seq.ground_truth, read_boxes(path), path,
+                                                         allow_length_mismatch)
+            if note:
+                adjustments[seq.name] = note
+            s, p, n = conv.curves(gt, result, denominator)
+            curves[seq.name] = (s, p, n)
+            per_sequence[seq.name] = {"success_auc": float(np.mean(s)), "precision_20px": float(p[20]),
+                                      "norm_precision_0.20": float(n[20]),
+                                      "success_curve": s.tolist(), "precision_curve": p.tolist(),
+                                      "norm_precision_curve": n.tolist()}
+        tracker, enhancer = split_run_name(run, folder)
+        entry = {"tracker": tracker, "enhancer": enhancer}
+        for group, members in groups.items():
+            matrices = [np.array([curves[m][k] for m in members]) for k in range(3)]
+            summary = conv.summarise(*matrices)
+            if group == "ALL":
+                entry["overall"] = {**summary, **_timings(folder, names)}
+                entry["attributes"] = {}
+            else:
+                entry["attributes"][group] = {**summary, "sequences": len(members)}
+        entry["per_sequence"] = per_sequence
+        if adjustments:
+            entry["length_adjustments"] = adjustments
+        report["runs"][run] = entry
+    report["gains"] = gains(report, baseline)
+    return report
+
+
+def _pct(value: float, base: float) -> Optional[float]:
+    return (value - base) / base * 100 if base else None
+
+
+def gains(report: dict, baseline: Optional[str] = None) -> list[dict]:
+    """Each run against its tracker's identity run (or ``baseline``), overall and per attribute."""
+    runs = report["runs"]
+    if baseline is not None and baseline not in runs:
+        raise ToolkitError(f"--baseline {baseline} is not among the evaluated runs ({', '.join(runs)})")
+    identity = {r["tracker"]: name for name, r in runs.items() if r["enhancer"] == "identity"}
+    rows = []
+    for name, run in runs.items():
+        base_name = baseline or identity.get(run["tracker"])
+        if base_name is None or base_name == name:
+            continue
+        base = runs[base_name]
+        subsets = [("ALL", run["overall"], base["overall"])]
+        subsets += [(a, run["attributes"][a], base["attributes"][a]) for a in run["attributes"] if a in base["attributes"]]
+        for subset, cur, ref in subsets:
+            rows.append({"tracker": run["tracker"], "enhancer": run["enhancer"] if run["enhancer"] else name,
+                         "run": name, "baseline": base_name, "subset": subset,
+                         "baseline_success_auc": ref["success_auc"], "success_auc": cur["success_auc"],
+                         "success_gain_pct": _pct(cur["success_auc"], ref["success_auc"]),
+                         "baseline_precision_20px": ref["precision_20px"], "precision_20px": cur["precision_20px"],
+                         "precision_gain_pct": _pct(cur["precision_20px"], ref["precision_20px"])})
+    return rows
+
+
+def compare_reports(current: dict, expected: dict, tol: float) -> list[str]:
+    """Every metric of ``expected`` that moved beyond ``tol`` (absolute) in ``current``, or vanished."""
+    problems: list[str] = []
+
+    def walk(exp, cur, where):
+        if isinstance(exp, dict):
+            for key, value in exp.items():
+                if key in ("root",):
+                    continue
+                if not isinstance(cur, dict) or key not in cur:
+                    problems.append(f"{where}/{key}: missing")
+                else:
+                    walk(value, cur[key], f"{where}/{key}")
+        elif isinstance(exp, list):
+            if not isinstance(cur, list) or len(cur) != len(exp):
+                problems.append(f"{where}: length {len(exp)} expected, got {len(cur) if isinstance(cur, list) else cur!r}")
+                return
+            for i, (e, c) in enumerate(zip(exp, cur)):
+                walk(e, c, f"{where}[{i}]")
+        elif isinstance(exp, bool) or exp is None or isinstance(exp, str):
+            if exp != cur:
+                problems.append(f"{where}: expected {exp!r}, got {cur!r}")
+        elif isinstance(exp, (int, float)):
+            if not isinstance(cur, (int, float)) or not (abs(cur - exp) <= tol or (math.isnan(exp) and math.isnan(cur))):
+                problems.append(f"{where}: expected {exp!r}, got {cur!r} (|Δ| > {tol:g})")
+
+    timing_free = {k: v for k, v in expected.items() if k != "dataset"}
+    walk(_without_timings(timing_free), current, "")
+    return problems
+
+
+def _without_timings(obj):
+    if isinstance(obj, dict):
+        return {k: _without_timings(v) for k, v in obj.items() if k not in ("fps", "enhancer_ms", "tracker_ms")}
+    if isinstance(obj, list):
+        return [_without_timings(v) for v in obj]
+    return obj

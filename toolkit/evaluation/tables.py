@@ -1,0 +1,87 @@
+"""Tables from a report, in the DarkLighter paper's form, as Markdown, CSV and LaTeX (pandas).
+
+- ``scores``: every run — success AUC, precision@20 px, normalised precision, speed.
+- ``gains`` (paper Table I): per tracker, each enhancer's success/precision, absolute and % gain.
+- ``attributes`` (paper Table II): per attribute, success/precision without and with each enhancer, Δ%.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import pandas as pd
+
+from toolkit.io import atomic_write_text
+
+
+def scores_table(report: dict) -> pd.DataFrame:
+    rows = []
+    for name, run in report["runs"].items():
+        o = run["overall"]
+        rows.append({"run": name, "tracker": run["tracker"], "enhancer": run["enhancer"] or "",
+                     "success_auc": o["success_auc"], "precision_20px": o["precision_20px"],
+                     "norm_precision_0.20": o["norm_precision_0.20"], "fps": o["fps"],
+                     "enhancer_ms": o["enhancer_ms"], "tracker_ms": o["tracker_ms"]})
+    return pd.DataFrame(rows).sort_values("success_auc", ascending=False, kind="stable").reset_index(drop=True)
+
+
+def gains_table(report: dict, subset: str = "ALL") -> pd.DataFrame:
+    rows = []
+    for g in report["gains"]:
+        if g["subset"] != subset:
+            continue
+        rows.append({"tracker": g["tracker"], "enhancer": g["enhancer"], "baseline": g["baseline"],
+                     "success": g["success_auc"], "success_gain": g["success_auc"] - g["baseline_success_auc"],
+                     "success_gain_pct": g["success_gain_pct"],
+                     "precision": g["precision_20px"],
+                     "precision_gain": g["precision_20px"] - g["baseline_precision_20px"],
+                     "precision_gain_pct": g["precision_gain_pct"]})
+    columns = ["tracker", "enhancer", "baseline", "success", "success_gain", "success_gain_pct",
+               "precision", "precision_gain", "precision_gain_pct"]
+    return pd.DataFrame(rows, columns=columns)
+
+
+def attributes_table(report: dict) -> pd.DataFrame:
+    rows = []
+    for g in report["gains"]:
+        if g["subset"] == "ALL":
+            continue
+        rows.append({"attribute": g["subset"], "tracker": g["tracker"], "enhancer": g["enhancer"],
+                     "success_without": g["baseline_success_auc"], "success_with": g["success_auc"],
+                     "success_delta_pct": g["success_gain_pct"],
+                     "precision_without": g["baseline_precision_20px"], "precision_with": g["precision_20px"],
+                     "precision_delta_pct": g["precision_gain_pct"]})
+    columns = ["attribute", "tracker", "enhancer", "success_without", "success_with", "success_delta_pct",
+               "precision_without", "precision_with", "precision_delta_pct"]
+    return pd.DataFrame(rows, columns=columns)
+
+
+def to_markdown(frame: pd.DataFrame) -> str:
+    """GitHub Markdown (no `tabulate` dependency): 3 decimals for scores, 2 with sign for % columns."""
+    headers = list(frame.columns)
+    lines = ["| " + " | ".join(headers) + " |", "|" + "|".join("---" for _ in headers) + "|"]
+    for _, row in frame.iterrows():
+        cells = []
+        for col in headers:
+            value = row[col]
+            if value is None or (isinstance(value, float) and math.isnan(value)):
+                cells.append("–")
+            elif isinstance(value, float):
+                cells.append(f"{value:+.2f}" if col.endswith("_pct") else
+                             f"{value:+.3f}" if col.endswith("_gain") else
+                             f"{value:.1f}" if col in ("fps", "enhancer_ms", "tracker_ms") else f"{value:.3f}")
+            else:
+                cells.append(str(value))
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def write_tables(report: dict, out: Path) -> dict[str, pd.DataFrame]:
+    """Write scores/gains/attributes as .md, .csv and .tex under ``out``; return the frames."""
+    tables = {"scores": scores_table(report), "gains": gains_table(report), "attributes": attributes_table(report)}
+    for name, frame in tables.items():
+        atomic_write_text(out / f"{name}.md", to_markdown(frame))
+        atomic_write_text(out / f"{name}.csv", frame.to_csv(index=False, float_format="%.6f"))
+        atomic_write_text(out / f"{name}.tex", frame.to_latex(index=False, float_format="%.3f", na_rep="--"))
+    return tables

@@ -1,0 +1,100 @@
+"""Success and precision plots (pysot style) and gain bar charts from a report, PNG and PDF, headless.
+
+Legends read ``[0.xxx] run`` sorted by score, as pysot's plots do; all runs of one tracker share its
+colour and each enhancer has its own line style, so the effect of an enhancer reads at a glance.
+"""
+
+from __future__ import annotations
+
+import io
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from toolkit.io import atomic_write_bytes  # noqa: E402
+
+LINE_STYLES = ["-", "--", "-.", ":", (0, (5, 1)), (0, (3, 1, 1, 1, 1, 1))]
+
+
+def _styles(report: dict) -> dict[str, tuple]:
+    trackers = sorted({r["tracker"] for r in report["runs"].values()})
+    enhancers = sorted({r["enhancer"] or "" for r in report["runs"].values()}, key=lambda e: (e != "identity", e))
+    colours = plt.get_cmap("tab10")
+    return {name: (colours(trackers.index(r["tracker"]) % 10), LINE_STYLES[enhancers.index(r["enhancer"] or "") % len(LINE_STYLES)])
+            for name, r in report["runs"].items()}
+
+
+def _save(fig, stem: Path) -> list[Path]:
+    paths = []
+    for ext in ("png", "pdf"):
+        buffer = io.BytesIO()
+        fig.savefig(buffer, format=ext, dpi=150, bbox_inches="tight")
+        atomic_write_bytes(stem.with_suffix(f".{ext}"), buffer.getvalue())
+        paths.append(stem.with_suffix(f".{ext}"))
+    plt.close(fig)
+    return paths
+
+
+def _metric(report: dict, run: str, group: str) -> dict:
+    r = report["runs"][run]
+    return r["overall"] if group == "ALL" else r["attributes"][group]
+
+
+def curve_plot(report: dict, group: str, kind: str, stem: Path) -> list[Path]:
+    styles = _styles(report)
+    dataset = report["dataset"]["name"]
+    if kind == "success":
+        x, key, score, xlabel, title = np.linspace(0, 1, 21), "success_curve", "success_auc", "Overlap threshold", "Success plots of OPE"
+    else:
+        x, key, score, xlabel, title = np.arange(51), "precision_curve", "precision_20px", "Location error threshold", "Precision plots of OPE"
+    runs = [r for r in report["runs"] if group == "ALL" or group in report["runs"][r]["attributes"]]
+    runs.sort(key=lambda r: -_metric(report, r, group)[score])
+    fig, ax = plt.subplots(figsize=(6, 4.5))
+    for run in runs:
+        m = _metric(report, run, group)
+        colour, style = styles[run]
+        ax.plot(x, m[key], color=colour, linestyle=style, linewidth=2, label=f"[{m[score]:.3f}] {run}")
+    count = report["dataset"]["sequences"] if group == "ALL" else report["attribute_sequences"].get(group, 0)
+    ax.set_title(f"{title} on {dataset}" + ("" if group == "ALL" else f" — {group} ({count})"))
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel("Success rate" if kind == "success" else "Precision")
+    ax.set_xlim(x[0], x[-1])
+    ax.set_ylim(0, 1)
+    ax.grid(True, alpha=0.4)
+    ax.legend(loc="lower left" if kind == "success" else "lower right", fontsize=8)
+    return _save(fig, stem)
+
+
+def gain_chart(report: dict, stem: Path) -> list[Path]:
+    rows = [g for g in report["gains"] if g["subset"] == "ALL"]
+    fig, axes = plt.subplots(1, 2, figsize=(10, 4))
+    labels = [f"{g['tracker']}\n+{g['enhancer']}" for g in rows]
+    for ax, key, title in ((axes[0], "success_gain_pct", "Success gain (%)"),
+                           (axes[1], "precision_gain_pct", "Precision gain (%)")):
+        values = [g[key] if g[key] is not None else 0.0 for g in rows]
+        colours = ["tab:green" if v >= 0 else "tab:red" for v in values]
+        ax.bar(range(len(values)), values, color=colours)
+        ax.axhline(0, color="black", linewidth=0.8)
+        ax.set_xticks(range(len(values)), labels, fontsize=7)
+        ax.set_title(title)
+        ax.grid(True, axis="y", alpha=0.4)
+    if not rows:
+        axes[0].text(0.5, 0.5, "no enhancer runs with a baseline", ha="center", transform=axes[0].transAxes)
+    fig.suptitle(f"Gain over each tracker's baseline on {report['dataset']['name']}")
+    return _save(fig, stem)
+
+
+def plot_report(report: dict, out: Path) -> list[Path]:
+    """All plots of a report: success and precision overall and per attribute, and the gain chart."""
+    out = Path(out)
+    paths = []
+    groups = ["ALL"] + sorted(report.get("attribute_sequences", {}))
+    for group in groups:
+        for kind in ("success", "precision"):
+            paths += curve_plot(report, group, kind, out / f"{kind}_{group}")
+    paths += gain_chart(report, out / "gains")
+    return paths
