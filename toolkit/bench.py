@@ -91,3 +91,69 @@ def bench_eval(sequences: int = 135, frames: int = 930, runs: int = 5) -> int:
     print(f"  whole evaluation from files (parsing, all attributes, report): {t_whole * 1000:.1f} ms "
           f"({total / t_whole / 1e6:.2f} M frames/s)")
     return 0 if identical else 1
+
+
+def matmul_gflops(size: int = 2048, repeat: int = 5) -> float:
+    """fp32 matrix-multiply throughput of this machine right now (median of ``repeat``)."""
+    import torch
+
+    a, b = torch.randn(size, size), torch.randn(size, size)
+    torch.mm(a, b)
+    times = []
+    for _ in range(repeat):
+        start = time.perf_counter()
+        torch.mm(a, b)
+        times.append(time.perf_counter() - start)
+    return 2 * size ** 3 / float(np.median(times)) / 1e9
+
+
+def _median_ms(fn, repeat: int) -> float:
+    fn()
+    times = []
+    for _ in range(repeat):
+        start = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - start)
+    return float(np.median(times)) * 1000
+
+
+def bench_enhancers(repeat: int = 5) -> int:
+    """DarkLighter: raw vs flushed checkpoint, ms per patch and per frame, share of the matmul peak."""
+    import torch
+
+    from enhancers.darklighter import DarkLighter
+    from enhancers.darklighter.model import MENet, load_weights
+
+    flops_per_pixel = 2 * 74_592  # multiply-adds of ME-Net ×2, biases excluded
+    try:
+        enhancer = DarkLighter()
+    except Exception as exc:
+        print(f"darklighter: not runnable here ({exc})")
+        return 1
+    print(f"darklighter weights: {enhancer.weights} ({enhancer.flushed_weights} weights |w| < 1e-30 flushed)")
+    print(f"torch {torch.__version__}, {torch.get_num_threads()} threads")
+    peak = matmul_gflops()
+    print(f"fp32 matmul peak (torch.mm 2048²): {peak:.0f} GFLOP/s")
+
+    raw = MENet().eval()
+    load_weights(raw, enhancer.weights, flush_denormals=False)
+    x = torch.rand(1, 3, 127, 127)
+    with torch.inference_mode():
+        t_raw = _median_ms(lambda: raw(x), 1)
+        t_flushed = _median_ms(lambda: enhancer.model(x), repeat)
+        same = torch.equal(raw(x)[0], enhancer.model(x)[0])
+    print(f"127² raw checkpoint {t_raw:8.1f} ms   flushed {t_flushed:6.1f} ms   "
+          f"ratio {t_raw / t_flushed:5.1f}x   bit-identical output: {same}")
+
+    rng = np.random.default_rng(0)
+    for h, w in ((127, 127), (255, 255), (287, 287), (540, 960)):
+        image = rng.integers(0, 40, (h, w, 3), dtype=np.uint8)
+        ms = _median_ms(lambda: enhancer(image), repeat)
+        pixels = h * w if max(h, w) <= (enhancer.map_size or 10 ** 9) else None
+        share = ""
+        if pixels:
+            gflops = pixels * flops_per_pixel / (ms / 1000) / 1e9
+            share = f"  {gflops:6.0f} GFLOP/s = {gflops / peak * 100:4.0f} % of peak"
+        label = f"{w}×{h}" + ("" if pixels else f" (maps at long side {enhancer.map_size})")
+        print(f"  {label:<36} {ms:8.1f} ms{share}")
+    return 0 if same else 1

@@ -86,8 +86,19 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--root", type=Path, help="dataset root, when report.json must be computed")
     p.set_defaults(func=cmd_plot)
 
+    p = sub.add_parser("enhance", formatter_class=_formatter, help="enhance images with any registered enhancer",
+                       description="Enhance image files (or every image in the given folders) and write each "
+                                   "as a lossless PNG of the same size, OUT/<input stem>.png.")
+    p.add_argument("inputs", nargs="+", type=Path, metavar="INPUT", help="image files or folders")
+    p.add_argument("--enhancer", required=True, help="enhancer name, see `toolkit list enhancers`")
+    p.add_argument("--weights", type=Path, help="enhancer weights file")
+    p.add_argument("--out", type=Path, required=True, help="output folder")
+    p.set_defaults(func=cmd_enhance)
+
     p = sub.add_parser("bench", formatter_class=_formatter, help="speed benchmarks against a baseline in the same run")
-    p.add_argument("target", choices=["eval"], help="eval: numba kernels vs pysot's numpy loops, UAVDark135-sized")
+    p.add_argument("target", choices=["eval", "enhancers"],
+                   help="eval: numba kernels vs pysot's numpy loops, UAVDark135-sized; "
+                        "enhancers: ms per patch and per frame, raw vs flushed weights, share of matmul peak")
     p.add_argument("--sequences", type=int, default=135)
     p.add_argument("--frames", type=int, default=930)
     p.add_argument("--runs", type=int, default=5)
@@ -248,9 +259,43 @@ def cmd_plot(args) -> int:
 
 
 def cmd_bench(args) -> int:
-    from toolkit.bench import bench_eval
+    from toolkit.bench import bench_enhancers, bench_eval
 
+    if args.target == "enhancers":
+        return bench_enhancers()
     return bench_eval(sequences=args.sequences, frames=args.frames, runs=args.runs)
+
+
+def cmd_enhance(args) -> int:
+    import cv2
+    from tqdm import tqdm
+
+    from datasets.base import list_images, read_image
+    from toolkit.io import atomic_write_bytes
+    from toolkit.registry import create_enhancer
+
+    files = []
+    for item in args.inputs:
+        if item.is_dir():
+            files += list_images(item)
+        elif item.is_file():
+            files.append(item)
+        else:
+            raise ToolkitError("input not found", item)
+    if not files:
+        raise ToolkitError("no images in the given inputs")
+    stems = [f.stem for f in files]
+    clash = sorted({s for s in stems if stems.count(s) > 1})
+    if clash:
+        raise ToolkitError(f"several inputs would write {clash[0]}.png; enhance them into separate folders")
+    enhancer = create_enhancer(args.enhancer, **_weights_param("enhancer", args.enhancer, args.weights))
+    for path in tqdm(files, desc=args.enhancer, unit="image", disable=None):
+        ok, png = cv2.imencode(".png", enhancer(read_image(path)))
+        if not ok:
+            raise ToolkitError("PNG encoding failed", path)
+        atomic_write_bytes(args.out / f"{path.stem}.png", png.tobytes())
+    print(f"{len(files)} images written to {args.out}")
+    return 0
 
 
 def cmd_demo(args) -> int:
