@@ -20,6 +20,8 @@ class Tracker:
 
     #: True if the tracker can enhance its own template/search crops (``--mode patch``).
     supports_patch: bool = False
+    #: False if the same sequence can give other boxes depending on what the process ran before.
+    deterministic: bool = True
 
     def __init__(self) -> None:
         self.enhancer = None  # set by the runner in patch mode

@@ -60,6 +60,11 @@ def _opencv_tracker(name: str, doc: str, create: Callable[[], object], legacy: b
 CSRTTracker = _opencv_tracker("csrt", "OpenCV CSRT (discriminative correlation filter with channel and spatial reliability).",
                               cv2.TrackerCSRT.create)
 KCFTracker = _opencv_tracker("kcf", "OpenCV KCF (kernelized correlation filter).", cv2.TrackerKCF.create)
-MILTracker = _opencv_tracker("mil", "OpenCV MIL (multiple-instance learning).", cv2.TrackerMIL.create)
+MILTracker = _opencv_tracker("mil", "OpenCV MIL (multiple-instance learning; not deterministic across sequence order).",
+                             cv2.TrackerMIL.create)
+# OpenCV's MIL samples from a static RNG that neither cv2.setRNGSeed nor a new tracker resets: the same
+# sequence tracked twice in one process gives different boxes (measured). Results are reproducible
+# for the same process history only, so --workers N can differ from --workers 1 for MIL.
+MILTracker.deterministic = False
 MOSSETracker = _opencv_tracker("mosse", "OpenCV MOSSE (minimum output sum of squared error filter; cv2.legacy).",
                                cv2.legacy.TrackerMOSSE_create, legacy=True)

@@ -25,3 +25,11 @@ def test_tracker_follows_moving_target(tracker):
     assert mean_iou(result.boxes, sequence.ground_truth) > 0.5
     # a tracker stuck at the first box would score far lower on the last frames
     assert mean_iou(result.boxes[-10:], sequence.ground_truth[-10:]) > 0.4
+
+
+@pytest.mark.parametrize("tracker", ["csrt", "kcf", "mosse"])
+def test_deterministic_trackers_repeat_exactly(tracker):
+    """What --workers N == --workers 1 rests on; MIL is documented as not deterministic."""
+    sequence = create_dataset("rendered", sequences=3, frames=60).sequences[1]
+    first = track_sequence(RunSpec(tracker), sequence).boxes
+    assert np.array_equal(first, track_sequence(RunSpec(tracker), sequence).boxes)

@@ -115,30 +115,6 @@ def _count_below(thresholds, value, spacing):
     return k
 
 
-@njit(cache=True, error_model="numpy")
-def curve_greater(values, thresholds, denominator):
-    """curve[k] = #(values > thresholds[k]) / denominator; thresholds ascending; NaN is never counted."""
-    m = thresholds.shape[0]
-    hist = np.zeros(m + 1, np.int64)
-    spacing = (thresholds[m - 1] - thresholds[0]) / max(m - 1, 1)
-    for v in values:
-        if v == v:
-            hist[_count_below(thresholds, v, spacing)] += 1
-    return _greater_from_hist(hist, denominator)
-
-
-@njit(cache=True, error_model="numpy")
-def curve_less_equal(values, thresholds, denominator):
-    """curve[k] = #(values <= thresholds[k]) / denominator; thresholds ascending; NaN is never counted."""
-    m = thresholds.shape[0]
-    hist = np.zeros(m + 1, np.int64)
-    spacing = (thresholds[m - 1] - thresholds[0]) / max(m - 1, 1)
-    for v in values:
-        if v == v:
-            hist[_count_below(thresholds, v, spacing)] += 1
-    return _less_equal_from_hist(hist, denominator)
-
-
 @njit(cache=True, inline="always", error_model="numpy")
 def _greater_from_hist(hist, denominator):
     m = hist.shape[0] - 1
