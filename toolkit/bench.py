@@ -122,7 +122,8 @@ def bench_enhancers(repeat: int = 5) -> int:
     import torch
 
     from enhancers.darklighter import DarkLighter
-    from enhancers.darklighter.model import MENet, load_weights
+    from enhancers.darklighter.model import MENet
+    from enhancers.learned import load_weights
 
     flops_per_pixel = 2 * 74_592  # multiply-adds of ME-Net ×2, biases excluded
     try:

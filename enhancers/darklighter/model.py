@@ -9,17 +9,11 @@ map per iteration shared by R, G and B. Module and key names (``e_conv1`` … ``
 
 from __future__ import annotations
 
-import os
-from typing import Optional
-
 import torch
 import torch.nn.functional as F
 from torch import nn
 
-from toolkit.errors import ToolkitError
-
 ITERATIONS = 8
-DENORMAL_FLUSH = 1e-30  # the released weights hold ~23.6 K denormals (dead filters); see load_state_dict
 
 
 class MENet(nn.Module):
@@ -53,72 +47,3 @@ class MENet(nn.Module):
         """(enhanced image, gain maps, noise maps); the image is not clamped, as the authors'."""
         gains, noise = self.maps(x)
         return self.apply_maps(x, gains, noise), gains, noise
-
-
-def read_state_dict(path: str | os.PathLike) -> dict:
-    try:
-        data = torch.load(path, map_location="cpu", weights_only=True)
-    except FileNotFoundError:
-        raise ToolkitError("weights file not found", path) from None
-    except Exception as exc:
-        raise ToolkitError(f"not a torch weights file: {type(exc).__name__}: {exc}", path) from None
-    if isinstance(data, dict) and isinstance(data.get("state_dict"), dict):
-        data = data["state_dict"]
-    if not isinstance(data, dict) or not all(isinstance(v, torch.Tensor) for v in data.values()):
-        raise ToolkitError("expected a state dict (or {'state_dict': ...}) of tensors", path)
-    return {k.removeprefix("module."): v for k, v in data.items()}
-
-
-def load_weights(model: nn.Module, path: str | os.PathLike, flush_denormals: bool = True) -> int:
-    """Load ``path`` strictly into ``model``; return how many tiny weights were flushed to zero.
-
-    Flushing |w| < 1e-30 leaves the authors' golden outputs bit-identical and makes the CPU forward
-    ~20–50× faster: denormal arithmetic is microcoded on x86 (``../shared/reference/README.md`` B.2).
-    """
-    state = read_state_dict(path)
-    own = model.state_dict()
-    missing = sorted(set(own) - set(state))
-    unexpected = sorted(set(state) - set(own))
-    wrong = [f"{k} {tuple(state[k].shape)} vs {tuple(own[k].shape)}" for k in own
-             if k in state and state[k].shape != own[k].shape]
-    if missing or unexpected or wrong:
-        parts = []
-        if missing:
-            parts.append(f"missing {', '.join(missing[:4])}{' ...' if len(missing) > 4 else ''}")
-        if unexpected:
-            parts.append(f"unexpected {', '.join(unexpected[:4])}{' ...' if len(unexpected) > 4 else ''}")
-        if wrong:
-            parts.append(f"shape {', '.join(wrong[:2])}")
-        raise ToolkitError(f"weights do not fit {type(model).__name__}: {'; '.join(parts)}", path)
-    flushed = 0
-    state = {k: v.float() for k, v in state.items()}
-    if flush_denormals:
-        for k, v in state.items():
-            tiny = v.abs() < DENORMAL_FLUSH
-            flushed += int(tiny.sum())
-            state[k] = torch.where(tiny, torch.zeros_like(v), v)
-    model.load_state_dict(state, strict=True)
-    return flushed
-
-
-def to_network_input(bgr) -> torch.Tensor:
-    """uint8 BGR H×W×3 → 1×3×H×W float32 RGB/255 (float64 division then cast, as the authors' PIL path)."""
-    import numpy as np
-
-    rgb = (bgr[:, :, ::-1] / 255.0).astype(np.float32)
-    return torch.from_numpy(np.ascontiguousarray(rgb.transpose(2, 0, 1)))[None]
-
-
-def default_weights() -> Optional[str]:
-    """Our weights beside this module, else ``$TOOLKIT_DARKLIGHTER_WEIGHTS``, else the authors' in ../shared."""
-    from pathlib import Path
-
-    here = Path(__file__).resolve().parent
-    candidates = [here / "weights" / "darklighter_toolkit.pth"]
-    if os.environ.get("TOOLKIT_DARKLIGHTER_WEIGHTS"):
-        candidates.insert(0, Path(os.environ["TOOLKIT_DARKLIGHTER_WEIGHTS"]))
-    candidates.append(here.parents[2] / "shared" / "reference" / "darklighter" / "official_Epoch193.pth")
-    for path in candidates:
-        if path.is_file():
-            return str(path)
-    return None

@@ -7,7 +7,8 @@ import pytest
 import torch
 
 from enhancers.darklighter import DarkLighter
-from enhancers.darklighter.model import MENet, load_weights, to_network_input
+from enhancers.darklighter.model import MENet
+from enhancers.learned import load_weights, to_network_input
 from tests.conftest import shared_path
 from toolkit.cli import main
 from toolkit.errors import ToolkitError

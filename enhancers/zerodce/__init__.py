@@ -1,0 +1,71 @@
+"""Zero-DCE (Guo et al., CVPR 2020): DCE-Net estimates 8 RGB curve maps, x ← x + r_i·(x² − x).
+
+Registered as ``zerodce``; the network is the authors' (``e_conv1`` … ``e_conv7``), so their
+``Epoch99.pth`` loads with ``strict=True``. Seven 3×3 convolutions of 32 channels with ReLU,
+``e_conv5`` on [x3, x4], ``e_conv6`` on [x2, x5], ``e_conv7`` 64→24 on [x1, x6] with tanh
+(``../shared/reference/README.md`` Part C).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Optional
+
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+from enhancers.learned import SHARED_REFERENCE, LearnedEnhancer, find_weights
+from toolkit.registry import register_enhancer
+
+ITERATIONS = 8
+
+
+class DCENet(nn.Module):
+    def __init__(self, width: int = 32):
+        super().__init__()
+        self.e_conv1 = nn.Conv2d(3, width, 3, 1, 1)
+        self.e_conv2 = nn.Conv2d(width, width, 3, 1, 1)
+        self.e_conv3 = nn.Conv2d(width, width, 3, 1, 1)
+        self.e_conv4 = nn.Conv2d(width, width, 3, 1, 1)
+        self.e_conv5 = nn.Conv2d(2 * width, width, 3, 1, 1)
+        self.e_conv6 = nn.Conv2d(2 * width, width, 3, 1, 1)
+        self.e_conv7 = nn.Conv2d(2 * width, 3 * ITERATIONS, 3, 1, 1)
+
+    def maps(self, x: torch.Tensor) -> tuple[torch.Tensor]:
+        """The 24 curve maps tanh(conv7): iteration i uses channels 3i…3i+2 (R, G, B)."""
+        x1 = F.relu(self.e_conv1(x))
+        x2 = F.relu(self.e_conv2(x1))
+        x3 = F.relu(self.e_conv3(x2))
+        x4 = F.relu(self.e_conv4(x3))
+        x5 = F.relu(self.e_conv5(torch.cat([x3, x4], 1)))
+        x6 = F.relu(self.e_conv6(torch.cat([x2, x5], 1)))
+        return (torch.tanh(self.e_conv7(torch.cat([x1, x6], 1))),)
+
+    @staticmethod
+    def apply_maps(x: torch.Tensor, curves: torch.Tensor, halfway: Optional[list] = None) -> torch.Tensor:
+        for i in range(ITERATIONS):
+            x = x + curves[:, 3 * i:3 * i + 3] * (torch.pow(x, 2) - x)
+            if halfway is not None and i == ITERATIONS // 2 - 1:
+                halfway.append(x)
+        return x
+
+    def forward(self, x: torch.Tensor):
+        """(image after 4 iterations, final image, curve maps), as the authors' forward; not clamped."""
+        (curves,) = self.maps(x)
+        halfway: list = []
+        out = self.apply_maps(x, curves, halfway)
+        return halfway[0], out, curves
+
+
+@register_enhancer("zerodce")
+class ZeroDCE(LearnedEnhancer):
+    """Zero-DCE (CVPR 2020): 8 iterations of a pixel-wise quadratic curve, x + r(x² - x)."""
+
+    model_class = DCENet
+
+    @classmethod
+    def default_weights(cls) -> Optional[str]:
+        return find_weights("TOOLKIT_ZERODCE_WEIGHTS",
+                            Path(__file__).resolve().parent / "weights" / "zerodce_toolkit.pth",
+                            SHARED_REFERENCE / "zerodce" / "official_Epoch99.pth")
