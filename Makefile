@@ -8,7 +8,7 @@ PYTHON ?= python3
 setup: $(VENV)/.installed
 
 $(VENV)/.installed: pyproject.toml
-	$(PYTHON) -m venv $(VENV)
+	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
 	# the CPU wheel, from this machine's disk; a bare `torch` would pull a multi-GB CUDA build
 	$(PY) -m pip install --quiet torch==2.13.0
