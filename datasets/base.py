@@ -10,7 +10,7 @@ import json
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable, Iterator, Optional
+from typing import Iterator, Optional
 
 import cv2
 import numpy as np
@@ -29,7 +29,6 @@ class Sequence:
     frame_dir: Optional[Path] = None
     attributes: dict[str, bool] = field(default_factory=dict)
     _frame_paths: Optional[list[Path]] = field(default=None, repr=False)
-    frame_filter: Optional[Callable[[list[Path]], list[Path]]] = field(default=None, repr=False, compare=False)
 
     def __len__(self) -> int:
         return len(self.ground_truth)
@@ -40,8 +39,6 @@ class Sequence:
             if self.frame_dir is None:
                 raise ToolkitError(f"sequence {self.name} has no frames")
             paths = list_images(self.frame_dir)
-            if self.frame_filter is not None:
-                paths = self.frame_filter(paths)
             if len(paths) != len(self.ground_truth):
                 raise ToolkitError(
                     f"sequence {self.name}: {len(paths)} images but {len(self.ground_truth)} ground-truth rows",

@@ -204,16 +204,15 @@ def cmd_list(args) -> int:
 def cmd_eval(args) -> int:
     import json
 
-    from toolkit.evaluation.report import compare_reports, evaluate
+    from toolkit.evaluation.report import compare_reports, evaluate, save_report
     from toolkit.evaluation.tables import to_markdown, write_tables
-    from toolkit.io import atomic_write_text
 
     dataset = load_dataset(args.dataset, args.root)
     runs_dir = args.results or DEFAULT_RESULTS / dataset.name
     report = evaluate(dataset, runs_dir, runs=args.runs, convention=args.convention, baseline=args.baseline,
                       allow_length_mismatch=args.allow_length_mismatch)
     out = args.out or runs_dir
-    atomic_write_text(out / "report.json", json.dumps(report, indent=1) + "\n")
+    save_report(report, out)
     tables = write_tables(report, out)
     print(f"{report['convention']} convention, {dataset.name}: {len(dataset)} sequences, {dataset.num_frames} frames")
     print(to_markdown(tables["scores"]))
@@ -240,8 +239,7 @@ def cmd_eval(args) -> int:
 def cmd_plot(args) -> int:
     import json
 
-    from toolkit.evaluation.report import evaluate
-    from toolkit.io import atomic_write_text
+    from toolkit.evaluation.report import evaluate, save_report
     from toolkit.plots import plot_report
 
     path = args.runs_dir / "report.json"
@@ -252,7 +250,7 @@ def cmd_plot(args) -> int:
             raise ToolkitError(f"invalid JSON: {exc.msg}", path, exc.lineno) from None
     else:
         report = evaluate(load_dataset(args.dataset, args.root), args.runs_dir)
-        atomic_write_text(path, json.dumps(report, indent=1) + "\n")
+        save_report(report, args.runs_dir)
     paths = plot_report(report, args.out or args.runs_dir / "plots")
     print(f"{len(paths)} files written to {paths[0].parent}")
     return 0

@@ -7,12 +7,10 @@ scores and how much of each tracker's daylight score is lost at night. It needs 
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
-from toolkit.evaluation.report import evaluate
+from toolkit.evaluation.report import evaluate, save_report
 from toolkit.evaluation.tables import to_markdown, write_tables
-from toolkit.io import atomic_write_text
 from toolkit.plots import plot_report
 from toolkit.registry import ENHANCERS, create_dataset
 from toolkit.runner import RunSpec, run
@@ -31,7 +29,7 @@ def demo(results: Path = Path("runs"), workers: int = 1, force: bool = False) ->
         run(dataset, specs, results, workers=workers, force=force)
         runs_dir = Path(results) / dataset.name
         report = evaluate(dataset, runs_dir, runs=[s.run_name for s in specs])
-        atomic_write_text(runs_dir / "report.json", json.dumps(report, indent=1) + "\n")
+        save_report(report, runs_dir)
         tables = write_tables(report, runs_dir)
         plot_report(report, runs_dir / "plots")
         print(to_markdown(tables["scores"]))

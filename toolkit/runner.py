@@ -14,13 +14,12 @@ from __future__ import annotations
 import json
 import math
 import multiprocessing
-import os
 import platform
 import time
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Optional
+from typing import Callable, Optional
 
 import numpy as np
 
@@ -28,7 +27,7 @@ from datasets.base import Dataset, Sequence
 from toolkit import __version__
 from toolkit.errors import ToolkitError
 from toolkit.io import atomic_write_text, format_boxes, read_boxes
-from toolkit.registry import ENHANCERS, TRACKERS, create_enhancer, create_tracker
+from toolkit.registry import create_enhancer, create_tracker
 
 MODES = ("patch", "roi", "frame")
 ROI_SCALE = 4.0  # window side = k·sqrt(w·h); k = 4 is close to the search area of Siamese trackers
@@ -139,9 +138,8 @@ def track_sequence(spec: RunSpec, sequence: Sequence, on_frame: Optional[Callabl
         elif mode == "roi":
             x0, y0, x1, y1 = roi_window(previous, frame.shape, spec.roi_scale)
             enhanced = enhancer(np.ascontiguousarray(frame[y0:y1, x0:x1]))
-            if enhanced is not frame[y0:y1, x0:x1]:
-                frame = frame.copy()
-                frame[y0:y1, x0:x1] = enhanced
+            frame = frame.copy()  # the sequence's frame stays untouched
+            frame[y0:y1, x0:x1] = enhanced
         enhancer_s[index] = time.perf_counter() - start
         timed.seconds = 0.0
         start = time.perf_counter()
@@ -205,10 +203,7 @@ def _job(spec: RunSpec, sequence: Sequence) -> tuple[str, SequenceResult]:
 
 def check_spec(spec: RunSpec) -> str:
     """Fail fast, before any work, on unknown names, bad parameters or an impossible mode."""
-    TRACKERS.get(spec.tracker)
-    ENHANCERS.get(spec.enhancer)
-    tracker, _, mode = build_plugins(spec)
-    return mode
+    return build_plugins(spec)[2]
 
 
 def run(dataset: Dataset, specs: list[RunSpec], results: Path, workers: int = 1, force: bool = False,

@@ -83,16 +83,6 @@ def frame_overlaps(gt, tr, convention):
     return out
 
 
-@njit(cache=True, error_model="numpy")
-def frame_center_errors(gt, tr, convention, normalised):
-    """Centre error per frame (see ``_center_error``)."""
-    out = np.empty(gt.shape[0])
-    for i in range(gt.shape[0]):
-        out[i] = _center_error(gt[i, 0], gt[i, 1], gt[i, 2], gt[i, 3], tr[i, 0], tr[i, 1], tr[i, 2], tr[i, 3],
-                               convention, normalised)
-    return out
-
-
 @njit(cache=True, inline="always")
 def _count_below(thresholds, value, spacing):
     """Number of thresholds strictly below ``value`` (ascending, roughly ``spacing`` apart).

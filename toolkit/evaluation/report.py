@@ -137,6 +137,15 @@ def evaluate(dataset: Dataset, runs_dir: Path, runs: Optional[list[str]] = None,
     return report
 
 
+def save_report(report: dict, out: Path) -> Path:
+    """Write ``out/report.json`` atomically; return its path."""
+    from toolkit.io import atomic_write_text
+
+    path = Path(out) / "report.json"
+    atomic_write_text(path, json.dumps(report, indent=1) + "\n")
+    return path
+
+
 def _pct(value: float, base: float) -> Optional[float]:
     return (value - base) / base * 100 if base else None
 
