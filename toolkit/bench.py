@@ -158,3 +158,80 @@ def bench_enhancers(repeat: int = 5) -> int:
         label = f"{w}×{h}" + ("" if pixels else f" (maps at long side {enhancer.map_size})")
         print(f"  {label:<36} {ms:8.1f} ms{share}")
     return 0 if same else 1
+
+
+def bench_lime(repeat: int = 5) -> int:
+    """LIME's illumination refinement: the public port's Python-loop assembly vs the direct sparse
+    reference vs the default multigrid solver (best of ``repeat``), and the multigrid's relative
+    error ‖t − t_ref‖/‖t_ref‖ against the reference (must be ≤ 1e-3)."""
+    import os
+
+    import cv2
+
+    from enhancers.lime import LIME
+    from enhancers.lime import solver as lime_solver
+
+    shared = Path(__file__).resolve().parents[2] / "shared" / "data"
+    lime_dir, night_dir = shared / "lime_lowlight", shared / "uavdark135_person11"
+    if not lime_dir.is_dir() or not night_dir.is_dir():
+        print(f"lime: reference images not found under {shared}")
+        return 1
+    day = cv2.imread(str(lime_dir / "1.png"))
+    night = cv2.imread(str(night_dir / "00001.jpg"))
+    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
+    print(f"lime: alpha 0.15, strategy III (sigma 2), eps 1e-3; best of {repeat}; "
+          f"load average {load:.2f} on {os.cpu_count()} CPUs")
+    alpha, worst = 0.15, 0.0
+
+    def system(bgr):
+        t_hat = bgr.max(axis=2).astype(np.float64) / 255.0
+        return (t_hat,) + lime_solver.smoothness_weights(t_hat)
+
+    def refine(solve, t_hat):
+        return lambda: solve(t_hat, *lime_solver.smoothness_weights(t_hat), alpha)
+
+    t_hat, a_h, a_v = system(cv2.resize(day, (255, 255), interpolation=cv2.INTER_AREA))
+    lime_solver.solve_multigrid(t_hat, a_h, a_v, alpha)  # compile / load the cached kernels
+    t_loop_asm = _time(lambda: lime_solver.assemble_matrix_loop(a_h, a_v, alpha), repeat=max(1, repeat // 2))
+    t_loop = _time(refine(lime_solver.solve_direct_loop, t_hat), repeat=max(1, repeat // 2))
+    t_vec_asm = _time(lambda: lime_solver.assemble_matrix(a_h, a_v, alpha), repeat)
+    t_direct = _time(refine(lime_solver.solve_direct, t_hat), repeat=max(1, repeat // 2))
+    print("  255×255 (LIME image 1), weights + assembly + solve:")
+    print(f"    Python-loop assembly (public port) + spsolve: {t_loop * 1000:8.1f} ms "
+          f"(assembly alone {t_loop_asm * 1000:.1f} ms)")
+    print(f"    vectorised assembly + SuperLU (reference):    {t_direct * 1000:8.1f} ms "
+          f"(assembly alone {t_vec_asm * 1000:.2f} ms)")
+    print("  multigrid (default) — refine: weights + solve; frame: the whole enhancer, uint8 to uint8")
+    enhancer = LIME()
+    for label, bgr in (("127×127", cv2.resize(day, (127, 127), interpolation=cv2.INTER_AREA)),
+                       ("255×255", cv2.resize(day, (255, 255), interpolation=cv2.INTER_AREA)),
+                       ("287×287", cv2.resize(day, (287, 287), interpolation=cv2.INTER_AREA)),
+                       ("960×540 night", cv2.resize(night, (960, 540), interpolation=cv2.INTER_AREA))):
+        t_hat, a_h, a_v = system(bgr)
+        info: dict = {}
+        fast = lime_solver.solve_multigrid(t_hat, a_h, a_v, alpha, info=info)
+        ref = lime_solver.solve_direct(t_hat, a_h, a_v, alpha)
+        err = float(np.linalg.norm(fast - ref) / np.linalg.norm(ref))
+        worst = max(worst, err)
+        t_fast = _time(refine(lime_solver.solve_multigrid, t_hat), repeat)
+        t_frame = _time(lambda: enhancer(bgr), repeat)
+        ratio = f"   {t_loop / t_fast:5.1f}x faster than the loop port" if label == "255×255" else ""
+        print(f"    {label:<14} refine {t_fast * 1000:7.1f} ms   frame {t_frame * 1000:7.1f} ms   "
+              f"{info['iterations']:2d} iterations   rel. error {err:.1e}{ratio}")
+    print("  relative error on every LIME image (long side 512) and night crops:")
+    cases = {p.stem: cv2.imread(str(p)) for p in sorted(lime_dir.glob("*.png"), key=lambda p: int(p.stem))}
+    cases = {k: cv2.resize(v, None, fx=512 / max(v.shape[:2]), fy=512 / max(v.shape[:2]),
+                           interpolation=cv2.INTER_AREA) for k, v in cases.items()}
+    cases.update({"night 287² lit": night[400:687, 800:1087], "night 287² dark": night[:287, :287],
+                  "night 00235 480×270": cv2.resize(cv2.imread(str(night_dir / "00235.jpg")), (480, 270),
+                                                    interpolation=cv2.INTER_AREA)})
+    errors = []
+    for name, bgr in cases.items():
+        t_hat, a_h, a_v = system(bgr)
+        fast = lime_solver.solve_multigrid(t_hat, a_h, a_v, alpha)
+        ref = lime_solver.solve_direct(t_hat, a_h, a_v, alpha)
+        errors.append(f"{name}: {np.linalg.norm(fast - ref) / np.linalg.norm(ref):.1e}")
+        worst = max(worst, float(np.linalg.norm(fast - ref) / np.linalg.norm(ref)))
+    print("    " + ", ".join(errors))
+    print(f"  worst relative error {worst:.1e} (limit 1e-3)")
+    return 0 if worst <= 1e-3 else 1

@@ -404,7 +404,7 @@ class MultigridPreconditioner:
 
 
 def solve_multigrid(t_hat: np.ndarray, a_h: np.ndarray, a_v: np.ndarray, alpha: float,
-                    tol: float = 2e-3, max_iter: int = 100, info: dict | None = None) -> np.ndarray:
+                    tol: float = 3e-2, max_iter: int = 100, info: dict | None = None) -> np.ndarray:
     """Flexible CG from t̂, preconditioned by :class:`MultigridPreconditioner`, until
     ‖t̂ − A t‖ ≤ tol·‖t̂‖. ``info`` (optional dict) receives ``iterations`` and ``residual``."""
     b = np.ascontiguousarray(t_hat, dtype=np.float64)
