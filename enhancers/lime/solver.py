@@ -17,8 +17,8 @@ Solvers, same system, same weights:
   ordering (scipy). The reference in tests and the benchmark.
 * :func:`solve_multigrid` — the default: flexible conjugate gradients preconditioned by an
   aggregation multigrid K-cycle (Notay's Krylov-accelerated cycle) with alternating zebra line
-  Gauss–Seidel smoothing, numba-compiled, full resolution. It stops on a relative residual that
-  keeps ‖t − t_ref‖/‖t_ref‖ well below 1e-3 on the shared LIME and UAVDark135 images.
+  Gauss–Seidel smoothing, numba-compiled, full resolution. It stops on a residual that provably
+  bounds ‖t − t_ref‖/‖t_ref‖ by 1e-3 (see its docstring).
 * :func:`assemble_matrix_loop` — a faithful port of how the widely used public Python LIME port
   assembles the matrix (a Python loop over pixels and their neighbours); the benchmark's baseline.
 
@@ -404,9 +404,16 @@ class MultigridPreconditioner:
 
 
 def solve_multigrid(t_hat: np.ndarray, a_h: np.ndarray, a_v: np.ndarray, alpha: float,
-                    tol: float = 3e-2, max_iter: int = 100, info: dict | None = None) -> np.ndarray:
+                    tol: float = 9.9e-4, max_iter: int = 200, info: dict | None = None) -> np.ndarray:
     """Flexible CG from t̂, preconditioned by :class:`MultigridPreconditioner`, until
-    ‖t̂ − A t‖ ≤ tol·‖t̂‖. ``info`` (optional dict) receives ``iterations`` and ``residual``."""
+    ‖t̂ − A t‖ ≤ tol·‖t‖.
+
+    That stop *guarantees* ‖t − t_ref‖/‖t_ref‖ ≤ tol/(1 − tol) (≤ 1e-3 by default, up to rounding):
+    A = I + αL with L a positive semi-definite graph Laplacian has smallest eigenvalue 1 (the
+    constant vector), so ‖A⁻¹‖₂ = 1 and the error is never larger than the residual. For strategy
+    III the actual error is ~100× below the bound; strategy I converges in a few iterations, and
+    strategy II, whose weights reach 1/ε², takes the most. ``info`` receives ``iterations`` and
+    ``residual`` (‖r‖/‖t‖)."""
     b = np.ascontiguousarray(t_hat, dtype=np.float64)
     east, south = _edge_arrays(a_h, a_v, alpha)
     mass = np.ones_like(b)
@@ -414,21 +421,20 @@ def solve_multigrid(t_hat: np.ndarray, a_h: np.ndarray, a_v: np.ndarray, alpha: 
     x = b.copy()
     r = np.empty_like(b)
     _residual(x, b, mass, east, south, r)
-    limit = tol * tol * _dot(b, b)
     z = precond(r)
     p = z.copy()
     rz = _dot(r, z)
     q = np.empty_like(b)
-    it, rr = 0, _dot(r, r)
-    while rr > limit and it < max_iter:
+    it, rr, xx = 0, _dot(r, r), _dot(x, x)
+    while rr > tol * tol * xx and it < max_iter:
         _apply(p, mass, east, south, q)
         step = rz / _dot(p, q)
         x += step * p
         r_old = r.copy()
         r -= step * q
         it += 1
-        rr = _dot(r, r)
-        if rr <= limit:
+        rr, xx = _dot(r, r), _dot(x, x)
+        if rr <= tol * tol * xx:
             break
         z = precond(r)
         rz_new = _dot(r, z)
@@ -436,7 +442,7 @@ def solve_multigrid(t_hat: np.ndarray, a_h: np.ndarray, a_v: np.ndarray, alpha: 
         p = z + (_dot(z, r - r_old) / rz) * p
         rz = rz_new
     if info is not None:
-        info.update(iterations=it, residual=float(np.sqrt(rr / max(_dot(b, b), 1e-300))))
+        info.update(iterations=it, residual=float(np.sqrt(rr / max(xx, 1e-300))))
     return x
 
 

@@ -144,11 +144,16 @@ def test_fast_solver_matches_direct_on_night_crops(crop):
     assert _rel(S.solve_multigrid(t_hat, a_h, a_v, 0.15), S.solve_direct(t_hat, a_h, a_v, 0.15)) <= 1e-3
 
 
-@pytest.mark.parametrize("strategy", [1, 2])
+@pytest.mark.parametrize("strategy", [1, 2, 3])
 def test_fast_solver_matches_direct_for_other_strategies(lime_lowlight, strategy):
     t_hat = _t_hat(_downscaled(shared_path("data", "lime_lowlight", "1.png"), 150))
     a_h, a_v = S.smoothness_weights(t_hat, strategy=strategy)
-    assert _rel(S.solve_multigrid(t_hat, a_h, a_v, 0.15), S.solve_direct(t_hat, a_h, a_v, 0.15)) <= 1e-3
+    info = {}
+    fast = S.solve_multigrid(t_hat, a_h, a_v, 0.15, info=info)
+    reference = S.solve_direct(t_hat, a_h, a_v, 0.15)
+    # the stopping rule's bound: ‖e‖ ≤ ‖r‖ because A's smallest eigenvalue is 1
+    assert np.linalg.norm(fast - reference) <= info["residual"] * np.linalg.norm(fast) * (1 + 1e-6)
+    assert _rel(fast, reference) <= 1e-3
 
 
 @pytest.mark.parametrize("shape", [(1, 9), (9, 1), (2, 2), (3, 50), (64, 2)])
