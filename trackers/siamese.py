@@ -278,9 +278,12 @@ class SiameseTracker(Tracker):
             return np.sqrt((w + pad) * (h + pad))
 
         w, h = self.size[0], self.size[1]
-        s_c = change(sz(pred[2], pred[3]) / sz(w * scale_z, h * scale_z))
-        r_c = change((w / (h + eps)) / (pred[2] / (pred[3] + eps)))
-        return np.exp(-(r_c * s_c - 1) * k)
+        # a negative predicted size (possible for SiamAPN's and NanoTrack's unconstrained extents) gives
+        # NaN here, exactly as in the authors' code, and np.argmax then picks the first NaN as theirs does
+        with np.errstate(invalid="ignore"):
+            s_c = change(sz(pred[2], pred[3]) / sz(w * scale_z, h * scale_z))
+            r_c = change((w / (h + eps)) / (pred[2] / (pred[3] + eps)))
+            return np.exp(-(r_c * s_c - 1) * k)
 
 
 # -- shared pieces of the subclasses ----------------------------------------------------------------------

@@ -1,0 +1,90 @@
+"""``toolkit bench trackers``: frames per second of each learned tracker, alone and with each enhancer on its patches.
+
+One run over the first ``frames`` images of ``../shared/data/uavdark135_person11`` (1920×1080 night
+frames), in this process, for every learned Siamese tracker (NanoTrack, SiamAPN, SiamRPN++) × (no
+enhancer, then every registered enhancer that is available here, in ``patch`` mode). Only
+``track()`` calls are timed (init and one warm-up frame excluded); the enhancer's share is the time spent inside
+``enhance_tensor`` on the search crops, booked as the runner books it. SiamAPN / SiamRPN++ run on the
+seeded random weights of ``../shared/reference`` when no trained weights are given: the speed of a
+network does not depend on its weight values.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from toolkit.registry import ENHANCERS, create_enhancer, create_tracker
+from toolkit.runner import _TimedEnhancer
+from trackers.siamese import find_weights
+
+SHARED = Path(__file__).resolve().parents[2] / "shared"
+FRAMES = SHARED / "data" / "uavdark135_person11"
+INIT_BOX = (1045, 518, 110, 366)  # the walking person in frame 1 (the Siamese goldens' box)
+RANDOM_WEIGHTS = {"siamapn": SHARED / "reference" / "siamapn" / "random_weights_official_layout.pth",
+                  "siamrpnpp": SHARED / "reference" / "siamrpn_alex" / "random_weights_official_layout.pth"}
+
+
+def _tracker_params(name: str) -> tuple[dict, str]:
+    if name in RANDOM_WEIGHTS and not find_weights(None):
+        return {"weights": str(RANDOM_WEIGHTS[name])}, "random weights (speed only)"
+    return {}, ""
+
+
+def _time_run(tracker, frames: list[np.ndarray], enhancer) -> tuple[float, float]:
+    """(frames per second of track(), share of that time spent in the enhancer)."""
+    timed = None
+    if enhancer is not None:
+        timed = _TimedEnhancer(enhancer)
+        tracker.set_enhancer(timed)
+    tracker.init(frames[0], INIT_BOX)
+    tracker.track(frames[1])  # warm-up: first-call allocations of torch / onnxruntime are not tracking speed
+    if timed is not None:
+        timed.seconds = 0.0
+    start = time.perf_counter()
+    for frame in frames[2:]:
+        tracker.track(frame)
+    elapsed = time.perf_counter() - start
+    return (len(frames) - 2) / elapsed, (timed.seconds / elapsed if timed is not None else 0.0)
+
+
+def bench_trackers(frames: int = 30) -> int:
+    """Print a table of FPS and enhancer share for every learned tracker × (none + each available enhancer)."""
+    import torch
+
+    paths = sorted(FRAMES.glob("*.jpg"))[:max(3, frames + 2)]
+    if len(paths) < 3:
+        print(f"bench trackers: frames not found in {FRAMES}")
+        return 1
+    images = [cv2.imread(str(p)) for p in paths]
+    enhancers = []
+    for entry in ENHANCERS:
+        try:
+            ok, why = entry.availability()
+        except Exception as exc:  # a plug-in whose check fails is reported, not fatal
+            ok, why = False, f"{type(exc).__name__}: {exc}"
+        (enhancers.append(entry.name) if ok else print(f"enhancer {entry.name}: skipped ({why})"))
+    try:
+        import os
+        load = "load average %.2f %.2f %.2f" % os.getloadavg()
+    except OSError:
+        load = "load average unknown"
+    print(f"{len(images) - 2} timed frames (after init and one warm-up frame) of {images[0].shape[1]}×{images[0].shape[0]} ({FRAMES.name}); "
+          f"torch {torch.__version__}, {torch.get_num_threads()} threads; {load}")
+    print(f"{'tracker':<11} {'enhancer (patch)':<17} {'FPS':>8} {'ms/frame':>9} {'enhancer %':>11}  note")
+    for name in ("nanotrack", "siamapn", "siamrpnpp"):
+        params, note = _tracker_params(name)
+        try:
+            create_tracker(name, **params)
+        except Exception as exc:
+            print(f"{name:<11} not runnable here: {exc}")
+            continue
+        for enhancer_name in [None] + enhancers:
+            tracker = create_tracker(name, **params)
+            enhancer = None if enhancer_name is None else create_enhancer(enhancer_name)
+            fps, share = _time_run(tracker, images, enhancer)
+            print(f"{name:<11} {enhancer_name or '-':<17} {fps:8.1f} {1000 / fps:9.1f} {100 * share:10.1f}%  {note}")
+    return 0
