@@ -11,6 +11,7 @@ network does not depend on its weight values.
 
 from __future__ import annotations
 
+import os
 import time
 from pathlib import Path
 
@@ -66,12 +67,12 @@ def bench_trackers(frames: int = 30) -> int:
             ok, why = entry.availability()
         except Exception as exc:  # a plug-in whose check fails is reported, not fatal
             ok, why = False, f"{type(exc).__name__}: {exc}"
-        (enhancers.append(entry.name) if ok else print(f"enhancer {entry.name}: skipped ({why})"))
-    try:
-        import os
-        load = "load average %.2f %.2f %.2f" % os.getloadavg()
-    except OSError:
-        load = "load average unknown"
+        if ok:
+            enhancers.append(entry.name)
+        else:
+            print(f"enhancer {entry.name}: skipped ({why})")
+    # the machine may be shared: print the load so noisy numbers can be recognised as such
+    load = "load average %.2f %.2f %.2f" % os.getloadavg() if hasattr(os, "getloadavg") else "load unknown"
     print(f"{len(images) - 2} timed frames (after init and one warm-up frame) of {images[0].shape[1]}×{images[0].shape[0]} ({FRAMES.name}); "
           f"torch {torch.__version__}, {torch.get_num_threads()} threads; {load}")
     print(f"{'tracker':<11} {'enhancer (patch)':<17} {'FPS':>8} {'ms/frame':>9} {'enhancer %':>11}  note")

@@ -117,3 +117,23 @@ def test_shape_free_copy_only_touches_declared_dims(models):
     assert session.run(None, {"input": x})[0].shape == (1, 48, 8, 8)
     with pytest.raises(Exception, match="(?i)invalid dimensions"):
         ort.InferenceSession(original, providers=["CPUExecutionProvider"]).run(None, {"input": x})
+
+
+def test_bench_timing_books_the_enhancer_share():
+    from toolkit.bench_trackers import _time_run
+
+    class Slow:
+        registered_name = "slow"
+
+        def enhance_tensor(self, rgb):
+            import time
+
+            time.sleep(0.02)
+            return rgb
+
+    frames = person11_frames(5)
+    fps, share = _time_run(create_tracker("nanotrack"), frames, None)
+    assert fps > 0 and share == 0
+    fps_slow, share_slow = _time_run(create_tracker("nanotrack"), frames, Slow())
+    enhancer_seconds_per_frame = share_slow / fps_slow  # one 20 ms call per search crop, whatever the load
+    assert 0.02 <= enhancer_seconds_per_frame < 0.2 and share_slow < 1
