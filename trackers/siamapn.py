@@ -11,6 +11,7 @@ to its ratio denominators (unlike pysot). Anchors are rebuilt every frame from t
 
 from __future__ import annotations
 
+from pathlib import Path
 from typing import Optional
 
 import numpy as np
@@ -63,7 +64,8 @@ class SiamAPN(SiameseTracker):
 
     @classmethod
     def availability(cls) -> tuple[bool, str]:
-        return (True, "") if find_weights(None) else (False, f"no weights (--weights PATH); {OFFICIAL}")
+        found = find_weights(None)
+        return (True, "") if found and Path(found).is_file() else (False, f"no weights (--weights PATH); {OFFICIAL}")
 
     def make_window(self) -> np.ndarray:
         return hanning_window(SCORE_SIZE)

@@ -11,6 +11,7 @@ coordinate-major (dx of anchors 0–4, then dy, dw, dh). Crops and post-processi
 from __future__ import annotations
 
 import math
+from pathlib import Path
 from typing import Optional
 
 import numpy as np
@@ -69,7 +70,8 @@ class SiamRPNpp(SiameseTracker):
 
     @classmethod
     def availability(cls) -> tuple[bool, str]:
-        return (True, "") if find_weights(None) else (False, f"no weights (--weights PATH); {OFFICIAL}")
+        found = find_weights(None)
+        return (True, "") if found and Path(found).is_file() else (False, f"no weights (--weights PATH); {OFFICIAL}")
 
     def make_window(self) -> np.ndarray:
         return hanning_window(SCORE_SIZE, len(RATIOS) * len(SCALES))
