@@ -35,6 +35,7 @@ from __future__ import annotations
 
 import cv2
 import numba as nb
+from numba.typed import List
 import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
@@ -163,9 +164,11 @@ def solve_direct_loop(t_hat: np.ndarray, a_h: np.ndarray, a_v: np.ndarray, alpha
 
 
 # -- fast: K-cycle aggregation multigrid, numba kernels ---------------------------------------------
-# A level is (mass, east, south, diag) on an H×W grid: (A x)_p = mass_p x_p + Σ_edges w (x_p − x_q).
+# A level is (mass, east, south) on an H×W grid: (A x)_p = mass_p x_p + Σ_edges w (x_p − x_q).
 # Coarsening aggregates 2×2 blocks with piecewise-constant interpolation; PᵀAP of such an operator is
 # again of this form (mass summed, crossing edges summed), so every level keeps the 5-point layout.
+# The whole solve (hierarchy set-up, the K-cycle on every level, the coarsest level's dense Cholesky
+# solve and the outer flexible CG with its stopping bound) is one compiled call: no Python per cycle.
 
 @nb.njit(cache=True)
 def _apply(x, mass, east, south, y):
@@ -246,9 +249,9 @@ def _prolong_add(x, xc):
 
 
 @nb.njit(cache=True)
-def _line_factors(d, east, south):
-    """Thomas-algorithm factors of every row's and every column's tridiagonal block (they depend
-    on the level's operator only, so each sweep is left with multiply-adds, no divisions)."""
+def _row_factors(d, east):
+    """Thomas-algorithm factors of every row's tridiagonal block (they depend on the level's operator
+    only, so each sweep is left with multiply-adds, no divisions)."""
     h, w = d.shape
     row_inv = np.empty((h, w), d.dtype)
     row_c = np.empty((h, w), d.dtype)
@@ -258,6 +261,12 @@ def _line_factors(d, east, south):
         for j in range(1, w):
             row_inv[i, j] = 1.0 / (d[i, j] - east[i, j - 1] * row_c[i, j - 1])
             row_c[i, j] = east[i, j] * row_inv[i, j]
+    return row_inv, row_c
+
+
+@nb.njit(cache=True)
+def _column_factors(d, south):
+    h, w = d.shape
     col_inv = np.empty((h, w), d.dtype)
     col_c = np.empty((h, w), d.dtype)
     for j in range(w):
@@ -267,7 +276,7 @@ def _line_factors(d, east, south):
         for j in range(w):
             col_inv[i, j] = 1.0 / (d[i, j] - south[i - 1, j] * col_c[i - 1, j])
             col_c[i, j] = south[i, j] * col_inv[i, j]
-    return row_inv, row_c, col_inv, col_c
+    return col_inv, col_c
 
 
 @nb.njit(cache=True)
@@ -296,7 +305,7 @@ def _row_lines(x, b, east, south, inv, c, first, reverse):
 @nb.njit(cache=True)
 def _column_lines(x, b, east, south, inv, c, first):
     """Zebra Gauss–Seidel on columns of one parity, all swept together row by row so that memory
-    access stays row-major and the inner loop vectorises (columns of one parity do not couple)."""
+    access stays row-major (columns of one parity do not couple)."""
     h, w = x.shape
     for i in range(h):
         for j in range(first, w, 2):
@@ -323,126 +332,328 @@ def _dot(a, b):
     return s
 
 
-class MultigridPreconditioner:
-    """Aggregation multigrid with Notay's K-cycle; its application is a fixed symmetric operator up to
-    the K-cycle's inner Krylov steps, hence the flexible CG outside."""
+@nb.njit(cache=True)
+def _dense_cholesky(mass, east, south):
+    """Lower Cholesky factor of a (small) level's operator as a dense matrix, float64."""
+    h, w = mass.shape
+    n = h * w
+    a = np.zeros((n, n))
+    d = _diagonal(mass, east, south)
+    for i in range(h):
+        for j in range(w):
+            p = i * w + j
+            a[p, p] = d[i, j]
+            if j + 1 < w:
+                a[p, p + 1] = a[p + 1, p] = -east[i, j]
+            if i + 1 < h:
+                a[p, p + w] = a[p + w, p] = -south[i, j]
+    for k in range(n):
+        s = a[k, k]
+        for m in range(k):
+            s -= a[k, m] * a[k, m]
+        a[k, k] = np.sqrt(s)
+        for i in range(k + 1, n):
+            s = a[i, k]
+            for m in range(k):
+                s -= a[i, m] * a[k, m]
+            a[i, k] = s / a[k, k]
+    return a
 
-    def __init__(self, mass, east, south, coarsest: int = 2500, kcycle_tol: float = 0.25,
-                 dtype=np.float32):
-        # float32 halves the memory traffic of the sweeps; the preconditioner needs no more
-        # precision (the outer CG, in float64, corrects its rounding like any other inexactness)
-        mass, east, south = (np.ascontiguousarray(a, dtype) for a in (mass, east, south))
-        self.dtype = dtype
-        self.levels = []
-        while True:
-            d = _diagonal(mass, east, south)
-            self.levels.append((mass, east, south, _line_factors(d, east, south)))
-            if mass.size <= coarsest or min(mass.shape) < 3:
+
+@nb.njit(cache=True)
+def _dense_solve(chol, b, x, tmp):
+    n = chol.shape[0]
+    bf, xf = b.ravel(), x.ravel()
+    for i in range(n):
+        s = bf[i]
+        for m in range(i):
+            s -= chol[i, m] * tmp[m]
+        tmp[i] = s / chol[i, i]
+    for i in range(n - 1, -1, -1):
+        s = tmp[i]
+        for m in range(i + 1, n):
+            s -= chol[m, i] * tmp[m]
+        tmp[i] = s / chol[i, i]
+    for i in range(n):
+        xf[i] = tmp[i]
+
+
+def _hierarchy(mass, east, south, coarsest):
+    """Levels (mass, east, south, line factors) down to at most ``coarsest`` unknowns, and the dense
+    Cholesky factor of the last one, as numba typed lists (one entry per level)."""
+    ms, es, ss, ri, rc, ci, cc = (List() for _ in range(7))
+    while True:
+        ms.append(mass)
+        es.append(east)
+        ss.append(south)
+        d = _diagonal(mass, east, south)
+        for lst, arr in zip((ri, rc, ci, cc), _row_factors(d, east) + _column_factors(d, south)):
+            lst.append(arr)
+        if mass.size <= coarsest:
+            break
+        mass, east, south = _coarsen(mass, east, south)
+    chol = _dense_cholesky(mass.astype(np.float64), east.astype(np.float64), south.astype(np.float64))
+    work = tuple(List([np.empty_like(m) for m in ms]) for _ in range(8))
+    return (ms, es, ss, ri, rc, ci, cc, chol) + work
+
+
+@nb.njit(cache=True)
+def _smooth(x, b, east, south, ri, rc, ci, cc, post):
+    """Symmetric zebra line Gauss–Seidel: even then odd rows, even then odd columns; the post-smoother
+    runs the same sweeps in the reverse order, so the cycle is a symmetric operator."""
+    if not post:
+        _row_lines(x, b, east, south, ri, rc, 0, False)
+        _row_lines(x, b, east, south, ri, rc, 1, False)
+        _column_lines(x, b, east, south, ci, cc, 0)
+        _column_lines(x, b, east, south, ci, cc, 1)
+    else:
+        _column_lines(x, b, east, south, ci, cc, 1)
+        _column_lines(x, b, east, south, ci, cc, 0)
+        _row_lines(x, b, east, south, ri, rc, 1, True)
+        _row_lines(x, b, east, south, ri, rc, 0, True)
+
+
+@nb.njit(cache=True)
+def _kcycle(ms, es, ss, ri, rc, ci, cc, chol, wr, wb, wx, wc1, wv1, wr2, wc2, wv2, tmp, ktol, which, f1s, rho1s):
+    """wx[0] ← M⁻¹ wb[0], one K-cycle (Notay): on each level, pre-smoothing, the residual restricted
+    to the next level, there two flexible-CG steps each preconditioned by the next level's cycle (the
+    second skipped when the first reduced the residual below ktol), prolongation, post-smoothing.
+
+    Written as a loop over an explicit per-level state (``which``: the first or second coarse step in
+    progress) rather than by recursion: numba cannot reload recursive functions from its cache."""
+    last = len(ms) - 1
+    lev = 0
+    entering = True
+    while True:
+        if entering:
+            if lev == 0:
+                b, x = wb[0], wx[0]
+            elif which[lev] == 1:
+                b, x = wb[lev], wc1[lev]
+            else:
+                b, x = wr2[lev], wc2[lev]
+            if lev == last:  # a single level: the solve is exact
+                _dense_solve(chol, b, x, tmp)
+                return
+            x[:] = 0.0
+            _smooth(x, b, es[lev], ss[lev], ri[lev], rc[lev], ci[lev], cc[lev], False)
+            _residual(x, b, ms[lev], es[lev], ss[lev], wr[lev])
+            k = lev + 1
+            _restrict(wr[lev], wb[k])
+            if k == last:
+                _dense_solve(chol, wb[k], wx[k], tmp)
+            else:
+                which[k] = 1
+                lev = k
+                continue
+        else:
+            k = lev + 1
+            rk, xk, c1, v1, r2 = wb[k], wx[k], wc1[k], wv1[k], wr2[k]
+            hk, wk = rk.shape
+            if which[k] == 1:
+                _apply(c1, ms[k], es[k], ss[k], v1)
+                rho1, a1, rr = _dot(c1, v1), _dot(c1, rk), _dot(rk, rk)
+                f1 = a1 / rho1
+                r2r2 = 0.0
+                for i in range(hk):
+                    for j in range(wk):
+                        v = rk[i, j] - f1 * v1[i, j]
+                        r2[i, j] = v
+                        r2r2 += v * v
+                if r2r2 > ktol * ktol * rr:
+                    f1s[k], rho1s[k] = f1, rho1
+                    which[k] = 2
+                    lev = k
+                    entering = True
+                    continue
+                for i in range(hk):
+                    for j in range(wk):
+                        xk[i, j] = f1 * c1[i, j]
+            else:
+                c2, v2 = wc2[k], wv2[k]
+                f1, rho1 = f1s[k], rho1s[k]
+                _apply(c2, ms[k], es[k], ss[k], v2)
+                gamma, beta, a2 = _dot(c2, v1), _dot(c2, v2), _dot(c2, r2)
+                rho2 = beta - gamma * gamma / rho1
+                g1, g2 = f1 - gamma * a2 / (rho1 * rho2), a2 / rho2
+                for i in range(hk):
+                    for j in range(wk):
+                        xk[i, j] = g1 * c1[i, j] + g2 * c2[i, j]
+        # level lev's coarse correction is in wx[lev + 1]: prolong and post-smooth
+        if lev == 0:
+            b, x = wb[0], wx[0]
+        elif which[lev] == 1:
+            b, x = wb[lev], wc1[lev]
+        else:
+            b, x = wr2[lev], wc2[lev]
+        _prolong_add(x, wx[lev + 1])
+        _smooth(x, b, es[lev], ss[lev], ri[lev], rc[lev], ci[lev], cc[lev], True)
+        if lev == 0:
+            return
+        lev -= 1
+        entering = False
+
+
+@nb.njit(cache=True)
+def _row_solve(inv, c, lower, b, x):
+    """x = H⁻¹ b for H the row-tridiagonal operator whose Thomas factors are (inv, c), sub-diagonal
+    ``lower`` (−east shifted): exact, float64."""
+    h, w = b.shape
+    for i in range(h):
+        prev = 0.0
+        for j in range(w):
+            rhs = b[i, j]
+            if j > 0:
+                rhs += lower[i, j - 1] * prev
+            prev = rhs * inv[i, j]
+            x[i, j] = prev
+        for j in range(w - 2, -1, -1):
+            x[i, j] += c[i, j] * x[i, j + 1]
+
+
+@nb.njit(cache=True)
+def _vertical_apply(x, south, y):
+    """y = α L_v x (the vertical edges' Laplacian)."""
+    h, w = x.shape
+    for i in range(h):
+        for j in range(w):
+            v = 0.0
+            if i + 1 < h:
+                v += south[i, j] * (x[i, j] - x[i + 1, j])
+            if i > 0:
+                v += south[i - 1, j] * (x[i, j] - x[i - 1, j])
+            y[i, j] = v
+
+
+@nb.njit(cache=True)
+def _energy_bound(r, z, east, south, hinv, hc, w1, w2, w3):
+    """An upper bound on rᵀA⁻¹r (= ‖e‖²_A, e = A⁻¹r the error) from the complementary energy.
+
+    For A = I + Bᵀ K B (B the edges' incidence, K = α·A_d > 0), rᵀA⁻¹r = min ‖u‖² + fᵀK⁻¹f over all
+    splittings r = u + Bᵀf. Taking the vertical fluxes f_v = K_v B_v δ for δ = s·z and the best
+    horizontal ones (one tridiagonal solve per row, H = I + αL_h) gives, for every s,
+    rᵀA⁻¹r ≤ ρᵀH⁻¹ρ + s² zᵀ(αL_v)z with ρ = r − s·αL_v z; s is chosen to minimise it. Exact at δ = e."""
+    _vertical_apply(z, south, w1)  # αL_v z
+    _row_solve(hinv, hc, east, r, w2)  # H⁻¹ r
+    _row_solve(hinv, hc, east, w1, w3)  # H⁻¹ αL_v z
+    zlz = _dot(z, w1)
+    num = _dot(w1, w2)
+    den = _dot(w1, w3) + zlz
+    s = num / den if den > 0 else 0.0
+    h, w = r.shape
+    bound = s * s * zlz
+    for i in range(h):
+        for j in range(w):
+            bound += (r[i, j] - s * w1[i, j]) * (w2[i, j] - s * w3[i, j])
+    return max(bound, 0.0)
+
+
+@nb.njit(cache=True)
+def _precond(r, z, ms, es, ss, ri, rc, ci, cc, chol, wr, wb, wx, wc1, wv1, wr2, wc2, wv2, tmp, ktol):
+    """z ← one K-cycle applied to r (float64 in and out, float32 inside)."""
+    h, w = r.shape
+    b32, z32 = wb[0], wx[0]
+    for i in range(h):
+        for j in range(w):
+            b32[i, j] = r[i, j]
+    n = len(ms)
+    _kcycle(ms, es, ss, ri, rc, ci, cc, chol, wr, wb, wx, wc1, wv1, wr2, wc2, wv2, tmp, ktol,
+            np.zeros(n, np.int64), np.zeros(n), np.zeros(n))
+    for i in range(h):
+        for j in range(w):
+            z[i, j] = z32[i, j]
+
+
+@nb.njit(cache=True)
+def _fcg(b, east, south, tol, max_iter, ktol, ms, es, ss, ri, rc, ci, cc, chol, wr, wb, wx, wc1, wv1, wr2,
+         wc2, wv2):
+    """Flexible CG from x = b, preconditioned by one K-cycle of the float32 hierarchy per step, until
+    a guaranteed bound on ‖x − x_ref‖ is ≤ tol/(1 + tol)·‖x‖ (see :func:`solve_multigrid`)."""
+    h, w = b.shape
+    mass = np.ones((h, w))
+    tmp = np.empty(chol.shape[0])
+    # exact (float64) row factors of H = I + αL_h for the stopping bound
+    d_h = mass.copy()
+    for i in range(h):
+        for j in range(w - 1):
+            d_h[i, j] += east[i, j]
+            d_h[i, j + 1] += east[i, j]
+    hinv, hc = _row_factors(d_h, east)
+    w1, w2, w3 = np.empty((h, w)), np.empty((h, w)), np.empty((h, w))
+    # start from the multiple of t̂ closest in the energy norm (c = t̂ᵀt̂ / t̂ᵀAt̂): much nearer than t̂
+    # itself, whose residual αLt̂ is huge on the stiff edges, and exact for a constant image
+    r = np.empty((h, w))
+    _apply(b, mass, east, south, r)
+    bab = _dot(b, r)
+    c = _dot(b, b) / bab if bab > 0 else 0.0
+    x = np.empty((h, w))
+    for i in range(h):
+        for j in range(w):
+            x[i, j] = c * b[i, j]
+            r[i, j] = b[i, j] - c * r[i, j]
+    z = np.empty((h, w))
+    _precond(r, z, ms, es, ss, ri, rc, ci, cc, chol, wr, wb, wx, wc1, wv1, wr2, wc2, wv2, tmp, ktol)
+    p = z.copy()
+    q = np.empty((h, w))
+    rz = _dot(r, z)
+    limit = tol / (1.0 + tol)
+    it, bound = 0, np.inf
+    xx = _dot(x, x)
+    rr = _dot(r, r)
+    while it < max_iter:
+        bound = np.sqrt(rr / max(xx, 1e-300))  # ‖e‖ ≤ ‖r‖ since λ_min(A) = 1
+        if bound <= limit:
+            break
+        _apply(p, mass, east, south, q)
+        step = rz / _dot(p, q)
+        rr, xx = 0.0, 0.0
+        for i in range(h):
+            for j in range(w):
+                x[i, j] += step * p[i, j]
+                r[i, j] -= step * q[i, j]
+                rr += r[i, j] * r[i, j]
+                xx += x[i, j] * x[i, j]
+        it += 1
+        if rr <= limit * limit * xx:
+            bound = np.sqrt(rr / max(xx, 1e-300))
+            break
+        _precond(r, z, ms, es, ss, ri, rc, ci, cc, chol, wr, wb, wx, wc1, wv1, wr2, wc2, wv2, tmp, ktol)
+        if rr <= (300.0 * limit) ** 2 * xx:
+            # ‖e‖ ≤ ‖e‖_A = √(rᵀA⁻¹r): the complementary-energy bound, ~30× tighter than ‖r‖
+            bound = np.sqrt(_energy_bound(r, z, east, south, hinv, hc, w1, w2, w3) / max(xx, 1e-300))
+            if bound <= limit:
                 break
-            mass, east, south = _coarsen(mass, east, south)
-        mass, east, south, _ = self.levels[-1]
-        # the coarsest level (a few thousand unknowns) is solved exactly: its sparse LU costs ~1 ms
-        a_h, a_v = east[:, :-1], south[:-1]
-        lumped = assemble_matrix(a_h.astype(np.float64), a_v.astype(np.float64), 1.0) + sp.diags(mass.ravel() - 1.0)
-        self.coarse_lu = spla.splu(sp.csc_matrix(lumped), permc_spec="MMD_AT_PLUS_A")
-        self.kcycle_tol = kcycle_tol
-
-    @staticmethod
-    def _smooth_pre(x, b, f, east, south):
-        row_inv, row_c, col_inv, col_c = f
-        _row_lines(x, b, east, south, row_inv, row_c, 0, False)
-        _row_lines(x, b, east, south, row_inv, row_c, 1, False)
-        _column_lines(x, b, east, south, col_inv, col_c, 0)
-        _column_lines(x, b, east, south, col_inv, col_c, 1)
-
-    @staticmethod
-    def _smooth_post(x, b, f, east, south):
-        # the reverse order of the pre-smoother keeps the cycle symmetric (CG needs an SPD operator)
-        row_inv, row_c, col_inv, col_c = f
-        _column_lines(x, b, east, south, col_inv, col_c, 1)
-        _column_lines(x, b, east, south, col_inv, col_c, 0)
-        _row_lines(x, b, east, south, row_inv, row_c, 1, True)
-        _row_lines(x, b, east, south, row_inv, row_c, 0, True)
-
-    def __call__(self, r):
-        """z ≈ A⁻¹ r, in float64 like ``r``."""
-        return self.cycle(r.astype(self.dtype)).astype(np.float64)
-
-    def cycle(self, b, level: int = 0):
-        mass, east, south, d = self.levels[level]
-        if level == len(self.levels) - 1:
-            return self.coarse_lu.solve(b.ravel().astype(np.float64)).reshape(b.shape).astype(self.dtype)
-        x = np.zeros_like(b)
-        self._smooth_pre(x, b, d, east, south)
-        r = np.empty_like(b)
-        _residual(x, b, mass, east, south, r)
-        rc = np.empty_like(self.levels[level + 1][0])
-        _restrict(r, rc)
-        _prolong_add(x, self._krylov(rc, level + 1))
-        self._smooth_post(x, b, d, east, south)
-        return x
-
-    def _krylov(self, r, level: int):
-        """Two flexible-CG steps on the coarse level (Notay 2008), each preconditioned by its cycle;
-        the second is skipped when the first already reduced the residual enough."""
-        if level == len(self.levels) - 1:
-            return self.coarse_lu.solve(r.ravel().astype(np.float64)).reshape(r.shape).astype(self.dtype)
-        mass, east, south, _ = self.levels[level]
-        c1 = self.cycle(r, level)
-        v1 = np.empty_like(r)
-        _apply(c1, mass, east, south, v1)
-        rho1, a1 = _dot(c1, v1), _dot(c1, r)
-        r2 = r - (a1 / rho1) * v1
-        if _dot(r2, r2) <= self.kcycle_tol ** 2 * _dot(r, r):
-            return (a1 / rho1) * c1
-        c2 = self.cycle(r2, level)
-        v2 = np.empty_like(r)
-        _apply(c2, mass, east, south, v2)
-        gamma, beta, a2 = _dot(c2, v1), _dot(c2, v2), _dot(c2, r2)
-        rho2 = beta - gamma * gamma / rho1
-        return (a1 / rho1 - gamma * a2 / (rho1 * rho2)) * c1 + (a2 / rho2) * c2
+        # Polak–Ribière β (r − r_old = −step·q): CG stays correct with the K-cycle preconditioner
+        rz_new = _dot(r, z)
+        beta = -step * _dot(z, q) / rz
+        for i in range(h):
+            for j in range(w):
+                p[i, j] = z[i, j] + beta * p[i, j]
+        rz = rz_new
+    return x, it, bound
 
 
 def solve_multigrid(t_hat: np.ndarray, a_h: np.ndarray, a_v: np.ndarray, alpha: float,
-                    tol: float = 9.9e-4, max_iter: int = 200, info: dict | None = None) -> np.ndarray:
-    """Flexible CG from t̂, preconditioned by :class:`MultigridPreconditioner`, until
-    ‖t̂ − A t‖ ≤ tol·‖t‖.
+                    tol: float = 1e-3, max_iter: int = 200, info: dict | None = None,
+                    coarsest: int = 150, kcycle_tol: float = 0.25) -> np.ndarray:
+    """Flexible CG from t̂, preconditioned by an aggregation-multigrid K-cycle (float32, zebra line
+    Gauss–Seidel smoothing, dense Cholesky on the coarsest level of ≤ ``coarsest`` unknowns), until a
+    *guaranteed* bound β ≥ ‖t − t_ref‖ satisfies β ≤ tol/(1 + tol)·‖t‖, hence ‖t − t_ref‖/‖t_ref‖ ≤ tol.
 
-    That stop *guarantees* ‖t − t_ref‖/‖t_ref‖ ≤ tol/(1 − tol) (≤ 1e-3 by default, up to rounding):
-    A = I + αL with L a positive semi-definite graph Laplacian has smallest eigenvalue 1 (the
-    constant vector), so ‖A⁻¹‖₂ = 1 and the error is never larger than the residual. For strategy
-    III the actual error is ~100× below the bound; strategy I converges in a few iterations, and
-    strategy II, whose weights reach 1/ε², takes the most. ``info`` receives ``iterations`` and
-    ``residual`` (‖r‖/‖t‖)."""
+    The bound: A = I + αL with L a positive semi-definite graph Laplacian has λ_min(A) = 1 (the
+    constant vector), so ‖e‖² ≤ eᵀAe = rᵀA⁻¹r ≤ ‖r‖² (r the residual). ‖r‖ alone is ~1000× above the
+    actual error (the residual lives on the stiff, large-weight edges, which A⁻¹ shrinks); near
+    convergence rᵀA⁻¹r is bounded instead by the complementary energy of an explicit splitting of r
+    into a pixel part and edge fluxes (:func:`_energy_bound`), ~30× tighter than ‖r‖ and still a
+    proof, which saves a few iterations. ``info`` receives ``iterations`` and ``residual`` (the
+    bound β/‖t‖ reached)."""
     b = np.ascontiguousarray(t_hat, dtype=np.float64)
     east, south = _edge_arrays(a_h, a_v, alpha)
-    mass = np.ones_like(b)
-    precond = MultigridPreconditioner(mass, east, south)
-    x = b.copy()
-    r = np.empty_like(b)
-    _residual(x, b, mass, east, south, r)
-    z = precond(r)
-    p = z.copy()
-    rz = _dot(r, z)
-    q = np.empty_like(b)
-    it, rr, xx = 0, _dot(r, r), _dot(x, x)
-    while rr > tol * tol * xx and it < max_iter:
-        _apply(p, mass, east, south, q)
-        step = rz / _dot(p, q)
-        x += step * p
-        r_old = r.copy()
-        r -= step * q
-        it += 1
-        rr, xx = _dot(r, r), _dot(x, x)
-        if rr <= tol * tol * xx:
-            break
-        z = precond(r)
-        rz_new = _dot(r, z)
-        # Polak–Ribière β: CG stays correct with the (slightly nonlinear) K-cycle preconditioner
-        p = z + (_dot(z, r - r_old) / rz) * p
-        rz = rz_new
+    levels = _hierarchy(np.ones(b.shape, np.float32), east.astype(np.float32), south.astype(np.float32),
+                        coarsest)
+    x, it, bound = _fcg(b, east, south, float(tol), int(max_iter), float(kcycle_tol), *levels)
     if info is not None:
-        info.update(iterations=it, residual=float(np.sqrt(rr / max(xx, 1e-300))))
+        info.update(iterations=int(it), residual=float(bound))
     return x
 
 
