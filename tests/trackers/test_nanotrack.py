@@ -6,6 +6,7 @@ import cv2
 import numpy as np
 import pytest
 
+from enhancers.base import Enhancer
 from tests.conftest import shared_path
 from tests.trackers.test_siamese import INIT_BOX, assert_golden, golden_run, person11_frames
 from toolkit.errors import ToolkitError
@@ -80,13 +81,22 @@ def test_runner_modes(uav123_mini, mode):
         assert np.array_equal(result.boxes[1:], np.array([plain.track(f) for f in frames]))
 
 
-def test_patch_mode_with_a_learned_enhancer(uav123_mini):
-    if not ENHANCERS.get("zerodce").availability()[0]:
-        pytest.skip("zerodce weights not found")
+class Gain(Enhancer):
+    """×3 brightness, on the tensor path only (a learned enhancer costs ~0.5 s per 255² crop here)."""
+
+    def enhance_tensor(self, rgb):
+        return (rgb * 3).clamp(0, 1)
+
+
+def test_patch_mode_through_the_runner_enhances_the_crops(uav123_mini):
     sequence = create_dataset("uavdark135", root=uav123_mini)["S0601"]
-    enhanced = track_sequence(RunSpec("nanotrack", "zerodce", mode="patch"), sequence)
+    ENHANCERS.register("test_gain")(Gain)
+    try:
+        enhanced = track_sequence(RunSpec("nanotrack", "test_gain", mode="patch"), sequence)
+    finally:
+        ENHANCERS.unregister("test_gain")
     plain = track_sequence(RunSpec("nanotrack", mode="patch"), sequence)
-    assert enhanced.enhancer_seconds[1:].min() > 0  # booked as enhancer time: the hook really ran
+    assert enhanced.enhancer_seconds[1:].min() > 0  # booked as enhancer time: the hook really ran per frame
     assert not np.array_equal(enhanced.boxes, plain.boxes)
 
 
