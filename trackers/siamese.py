@@ -278,9 +278,10 @@ class SiameseTracker(Tracker):
             return np.sqrt((w + pad) * (h + pad))
 
         w, h = self.size[0], self.size[1]
-        # a negative predicted size (possible for SiamAPN's and NanoTrack's unconstrained extents) gives
-        # NaN here, exactly as in the authors' code, and np.argmax then picks the first NaN as theirs does
-        with np.errstate(invalid="ignore"):
+        # a negative or overflowed predicted size (SiamAPN's and NanoTrack's extents are unconstrained,
+        # exp(dw) overflows float32 on far-off inputs) gives NaN/inf here exactly as in the authors' code,
+        # and np.argmax then picks the first NaN as theirs does; only numpy's warnings are silenced
+        with np.errstate(invalid="ignore", over="ignore", divide="ignore"):
             s_c = change(sz(pred[2], pred[3]) / sz(w * scale_z, h * scale_z))
             r_c = change((w / (h + eps)) / (pred[2] / (pred[3] + eps)))
             return np.exp(-(r_c * s_c - 1) * k)
@@ -306,8 +307,9 @@ def decode_anchor_deltas(loc: np.ndarray, anchors: np.ndarray) -> np.ndarray:
     pred = np.array(loc.reshape(4, -1), dtype=np.float32)
     pred[0] = pred[0] * anchors[:, 2] + anchors[:, 0]
     pred[1] = pred[1] * anchors[:, 3] + anchors[:, 1]
-    pred[2] = np.exp(pred[2]) * anchors[:, 2]
-    pred[3] = np.exp(pred[3]) * anchors[:, 3]
+    with np.errstate(over="ignore"):  # float32 exp overflows to inf as in pysot; the penalty then rejects it
+        pred[2] = np.exp(pred[2]) * anchors[:, 2]
+        pred[3] = np.exp(pred[3]) * anchors[:, 3]
     return pred
 
 
