@@ -307,7 +307,7 @@ def decode_anchor_deltas(loc: np.ndarray, anchors: np.ndarray) -> np.ndarray:
     pred = np.array(loc.reshape(4, -1), dtype=np.float32)
     pred[0] = pred[0] * anchors[:, 2] + anchors[:, 0]
     pred[1] = pred[1] * anchors[:, 3] + anchors[:, 1]
-    with np.errstate(over="ignore"):  # float32 exp overflows to inf as in pysot; the penalty then rejects it
+    with np.errstate(over="ignore"):  # float32 exp overflows to inf as in pysot (penalty 0 or NaN follows)
         pred[2] = np.exp(pred[2]) * anchors[:, 2]
         pred[3] = np.exp(pred[3]) * anchors[:, 3]
     return pred
