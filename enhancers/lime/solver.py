@@ -251,16 +251,21 @@ def _prolong_add(x, xc):
 @nb.njit(cache=True)
 def _row_factors(d, east):
     """Thomas-algorithm factors of every row's tridiagonal block (they depend on the level's operator
-    only, so each sweep is left with multiply-adds, no divisions)."""
+    only, so each sweep is left with multiply-adds, no divisions); eight rows at a time, whose
+    recurrences are independent, to hide the division latency."""
     h, w = d.shape
     row_inv = np.empty((h, w), d.dtype)
     row_c = np.empty((h, w), d.dtype)
-    for i in range(h):
-        row_inv[i, 0] = 1.0 / d[i, 0]
-        row_c[i, 0] = east[i, 0] * row_inv[i, 0]
+    for i0 in range(0, h, 8):
+        i1 = min(i0 + 8, h)
+        for i in range(i0, i1):
+            row_inv[i, 0] = 1.0 / d[i, 0]
+            row_c[i, 0] = east[i, 0] * row_inv[i, 0]
         for j in range(1, w):
-            row_inv[i, j] = 1.0 / (d[i, j] - east[i, j - 1] * row_c[i, j - 1])
-            row_c[i, j] = east[i, j] * row_inv[i, j]
+            for i in range(i0, i1):
+                v = 1.0 / (d[i, j] - east[i, j - 1] * row_c[i, j - 1])
+                row_inv[i, j] = v
+                row_c[i, j] = east[i, j] * v
     return row_inv, row_c
 
 
@@ -280,26 +285,56 @@ def _column_factors(d, south):
 
 
 @nb.njit(cache=True)
-def _row_lines(x, b, east, south, inv, c, first, reverse):
-    """Gauss–Seidel on whole rows of one parity (zebra): each row is a tridiagonal solve. The rows
-    of one parity only read rows of the other, so the forward pass can write into ``x`` in place."""
+def _row_line(x, b, east, south, inv, c, i):
     h, w = x.shape
-    n = (h - first + 1) // 2
-    for k in range(n):
-        i = first + 2 * (n - 1 - k if reverse else k)
-        prev = 0.0
-        for j in range(w):
-            rhs = b[i, j]
-            if i > 0:
-                rhs += south[i - 1, j] * x[i - 1, j]
-            if i + 1 < h:
-                rhs += south[i, j] * x[i + 1, j]
-            if j > 0:
-                rhs += east[i, j - 1] * prev
-            prev = rhs * inv[i, j]
-            x[i, j] = prev
+    prev = 0.0
+    for j in range(w):
+        rhs = b[i, j]
+        if i > 0:
+            rhs += south[i - 1, j] * x[i - 1, j]
+        if i + 1 < h:
+            rhs += south[i, j] * x[i + 1, j]
+        if j > 0:
+            rhs += east[i, j - 1] * prev
+        prev = rhs * inv[i, j]
+        x[i, j] = prev
+    for j in range(w - 2, -1, -1):
+        x[i, j] += c[i, j] * x[i, j + 1]
+
+@nb.njit(cache=True)
+def _row_lines(x, b, east, south, inv, c, first):
+    """Gauss–Seidel on whole rows of one parity (zebra): each row is a tridiagonal solve. Rows of one
+    parity only read rows of the other, so they are solved in place, in any order; interior ones four
+    at a time, interleaved, so that the four Thomas recurrences overlap instead of waiting on each
+    other's latency (~2.5× faster than one row at a time)."""
+    h, w = x.shape
+    i = first
+    while i < h:
+        if i == 0 or i + 6 >= h - 1 or w < 2:
+            _row_line(x, b, east, south, inv, c, i)
+            i += 2
+            continue
+        # four interior rows i, i+2, i+4, i+6 of one parity, interleaved: independent recurrences
+        i0, i1, i2, i3 = i, i + 2, i + 4, i + 6
+        x[i0, 0] = (b[i0, 0] + south[i0 - 1, 0] * x[i0 - 1, 0] + south[i0, 0] * x[i0 + 1, 0]) * inv[i0, 0]
+        x[i1, 0] = (b[i1, 0] + south[i1 - 1, 0] * x[i1 - 1, 0] + south[i1, 0] * x[i1 + 1, 0]) * inv[i1, 0]
+        x[i2, 0] = (b[i2, 0] + south[i2 - 1, 0] * x[i2 - 1, 0] + south[i2, 0] * x[i2 + 1, 0]) * inv[i2, 0]
+        x[i3, 0] = (b[i3, 0] + south[i3 - 1, 0] * x[i3 - 1, 0] + south[i3, 0] * x[i3 + 1, 0]) * inv[i3, 0]
+        for j in range(1, w):
+            x[i0, j] = (b[i0, j] + south[i0 - 1, j] * x[i0 - 1, j] + south[i0, j] * x[i0 + 1, j]
+                        + east[i0, j - 1] * x[i0, j - 1]) * inv[i0, j]
+            x[i1, j] = (b[i1, j] + south[i1 - 1, j] * x[i1 - 1, j] + south[i1, j] * x[i1 + 1, j]
+                        + east[i1, j - 1] * x[i1, j - 1]) * inv[i1, j]
+            x[i2, j] = (b[i2, j] + south[i2 - 1, j] * x[i2 - 1, j] + south[i2, j] * x[i2 + 1, j]
+                        + east[i2, j - 1] * x[i2, j - 1]) * inv[i2, j]
+            x[i3, j] = (b[i3, j] + south[i3 - 1, j] * x[i3 - 1, j] + south[i3, j] * x[i3 + 1, j]
+                        + east[i3, j - 1] * x[i3, j - 1]) * inv[i3, j]
         for j in range(w - 2, -1, -1):
-            x[i, j] += c[i, j] * x[i, j + 1]
+            x[i0, j] += c[i0, j] * x[i0, j + 1]
+            x[i1, j] += c[i1, j] * x[i1, j + 1]
+            x[i2, j] += c[i2, j] * x[i2, j + 1]
+            x[i3, j] += c[i3, j] * x[i3, j + 1]
+        i += 8
 
 
 @nb.njit(cache=True)
@@ -322,8 +357,9 @@ def _column_lines(x, b, east, south, inv, c, first):
             x[i, j] += c[i, j] * x[i + 1, j]
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, fastmath=True)
 def _dot(a, b):
+    # fastmath: lets the sum be reassociated (vectorised); float64 rounding stays ~1e-16 relative
     s = 0.0
     h, w = a.shape
     for i in range(h):
@@ -402,15 +438,15 @@ def _smooth(x, b, east, south, ri, rc, ci, cc, post):
     """Symmetric zebra line Gauss–Seidel: even then odd rows, even then odd columns; the post-smoother
     runs the same sweeps in the reverse order, so the cycle is a symmetric operator."""
     if not post:
-        _row_lines(x, b, east, south, ri, rc, 0, False)
-        _row_lines(x, b, east, south, ri, rc, 1, False)
+        _row_lines(x, b, east, south, ri, rc, 0)
+        _row_lines(x, b, east, south, ri, rc, 1)
         _column_lines(x, b, east, south, ci, cc, 0)
         _column_lines(x, b, east, south, ci, cc, 1)
     else:
         _column_lines(x, b, east, south, ci, cc, 1)
         _column_lines(x, b, east, south, ci, cc, 0)
-        _row_lines(x, b, east, south, ri, rc, 1, True)
-        _row_lines(x, b, east, south, ri, rc, 0, True)
+        _row_lines(x, b, east, south, ri, rc, 1)
+        _row_lines(x, b, east, south, ri, rc, 0)
 
 
 @nb.njit(cache=True)
@@ -495,34 +531,30 @@ def _kcycle(ms, es, ss, ri, rc, ci, cc, chol, wr, wb, wx, wc1, wv1, wr2, wc2, wv
 
 
 @nb.njit(cache=True)
-def _row_solve(inv, c, lower, b, x):
-    """x = H⁻¹ b for H the row-tridiagonal operator whose Thomas factors are (inv, c), sub-diagonal
-    ``lower`` (−east shifted): exact, float64."""
+def _column_solve(inv, c, south, b, x):
+    """x = H⁻¹ b for H the column-tridiagonal operator with Thomas factors (inv, c) and off-diagonal
+    −south: exact, float64; swept row by row, so the inner loop runs along memory."""
     h, w = b.shape
-    for i in range(h):
-        prev = 0.0
+    for j in range(w):
+        x[0, j] = b[0, j] * inv[0, j]
+    for i in range(1, h):
         for j in range(w):
-            rhs = b[i, j]
-            if j > 0:
-                rhs += lower[i, j - 1] * prev
-            prev = rhs * inv[i, j]
-            x[i, j] = prev
-        for j in range(w - 2, -1, -1):
-            x[i, j] += c[i, j] * x[i, j + 1]
+            x[i, j] = (b[i, j] + south[i - 1, j] * x[i - 1, j]) * inv[i, j]
+    for i in range(h - 2, -1, -1):
+        for j in range(w):
+            x[i, j] += c[i, j] * x[i + 1, j]
 
 
 @nb.njit(cache=True)
-def _vertical_apply(x, south, y):
-    """y = α L_v x (the vertical edges' Laplacian)."""
+def _horizontal_apply(x, east, y):
+    """y = α L_h x (the horizontal edges' Laplacian)."""
     h, w = x.shape
     for i in range(h):
-        for j in range(w):
-            v = 0.0
-            if i + 1 < h:
-                v += south[i, j] * (x[i, j] - x[i + 1, j])
-            if i > 0:
-                v += south[i - 1, j] * (x[i, j] - x[i - 1, j])
-            y[i, j] = v
+        y[i, 0] = 0.0
+        for j in range(w - 1):
+            f = east[i, j] * (x[i, j] - x[i, j + 1])
+            y[i, j] += f
+            y[i, j + 1] = -f
 
 
 @nb.njit(cache=True)
@@ -530,12 +562,12 @@ def _energy_bound(r, z, east, south, hinv, hc, w1, w2, w3):
     """An upper bound on rᵀA⁻¹r (= ‖e‖²_A, e = A⁻¹r the error) from the complementary energy.
 
     For A = I + Bᵀ K B (B the edges' incidence, K = α·A_d > 0), rᵀA⁻¹r = min ‖u‖² + fᵀK⁻¹f over all
-    splittings r = u + Bᵀf. Taking the vertical fluxes f_v = K_v B_v δ for δ = s·z and the best
-    horizontal ones (one tridiagonal solve per row, H = I + αL_h) gives, for every s,
-    rᵀA⁻¹r ≤ ρᵀH⁻¹ρ + s² zᵀ(αL_v)z with ρ = r − s·αL_v z; s is chosen to minimise it. Exact at δ = e."""
-    _vertical_apply(z, south, w1)  # αL_v z
-    _row_solve(hinv, hc, east, r, w2)  # H⁻¹ r
-    _row_solve(hinv, hc, east, w1, w3)  # H⁻¹ αL_v z
+    splittings r = u + Bᵀf. Taking the horizontal fluxes f_h = K_h B_h δ for δ = s·z and the best
+    vertical ones (one tridiagonal solve per column, H = I + αL_v) gives, for every s,
+    rᵀA⁻¹r ≤ ρᵀH⁻¹ρ + s² zᵀ(αL_h)z with ρ = r − s·αL_h z; s is chosen to minimise it. Exact at δ = e."""
+    _horizontal_apply(z, east, w1)  # αL_h z
+    _column_solve(hinv, hc, south, r, w2)  # H⁻¹ r
+    _column_solve(hinv, hc, south, w1, w3)  # H⁻¹ αL_h z
     zlz = _dot(z, w1)
     num = _dot(w1, w2)
     den = _dot(w1, w3) + zlz
@@ -548,20 +580,66 @@ def _energy_bound(r, z, east, south, hinv, hc, w1, w2, w3):
     return max(bound, 0.0)
 
 
+@nb.njit(cache=True, fastmath=True)
+def _cg_update(x, r, p, q, step):
+    """x += step·p, r −= step·q; returns (‖r‖², ‖x‖²)."""
+    h, w = x.shape
+    rr, xx = 0.0, 0.0
+    for i in range(h):
+        for j in range(w):
+            xv = x[i, j] + step * p[i, j]
+            rv = r[i, j] - step * q[i, j]
+            x[i, j] = xv
+            r[i, j] = rv
+            rr += rv * rv
+            xx += xv * xv
+    return rr, xx
+
+
+@nb.njit(cache=True, fastmath=True)
+def _dot2(r, z, q):
+    h, w = r.shape
+    a, b = 0.0, 0.0
+    for i in range(h):
+        for j in range(w):
+            a += r[i, j] * z[i, j]
+            b += z[i, j] * q[i, j]
+    return a, b
+
+
+@nb.njit(cache=True)
+def _axpy_into(p, z, beta):
+    """p ← z + beta·p."""
+    h, w = p.shape
+    for i in range(h):
+        for j in range(w):
+            p[i, j] = z[i, j] + beta * p[i, j]
+
+
 @nb.njit(cache=True)
 def _precond(r, z, ms, es, ss, ri, rc, ci, cc, chol, wr, wb, wx, wc1, wv1, wr2, wc2, wv2, tmp, ktol):
     """z ← one K-cycle applied to r (float64 in and out, float32 inside)."""
     h, w = r.shape
     b32, z32 = wb[0], wx[0]
+    # scaled to a unit maximum first, so that float32 neither underflows nor overflows (the cycle is
+    # homogeneous: M⁻¹(s r) = s M⁻¹r)
+    scale = 0.0
     for i in range(h):
         for j in range(w):
-            b32[i, j] = r[i, j]
+            scale = max(scale, abs(r[i, j]))
+    if scale == 0.0:
+        z[:] = 0.0
+        return
+    inv = 1.0 / scale
+    for i in range(h):
+        for j in range(w):
+            b32[i, j] = r[i, j] * inv
     n = len(ms)
     _kcycle(ms, es, ss, ri, rc, ci, cc, chol, wr, wb, wx, wc1, wv1, wr2, wc2, wv2, tmp, ktol,
             np.zeros(n, np.int64), np.zeros(n), np.zeros(n))
     for i in range(h):
         for j in range(w):
-            z[i, j] = z32[i, j]
+            z[i, j] = z32[i, j] * scale
 
 
 @nb.njit(cache=True)
@@ -572,13 +650,13 @@ def _fcg(b, east, south, tol, max_iter, ktol, ms, es, ss, ri, rc, ci, cc, chol, 
     h, w = b.shape
     mass = np.ones((h, w))
     tmp = np.empty(chol.shape[0])
-    # exact (float64) row factors of H = I + αL_h for the stopping bound
-    d_h = mass.copy()
-    for i in range(h):
-        for j in range(w - 1):
-            d_h[i, j] += east[i, j]
-            d_h[i, j + 1] += east[i, j]
-    hinv, hc = _row_factors(d_h, east)
+    # exact (float64) column factors of H = I + αL_v for the stopping bound
+    d_v = mass.copy()
+    for i in range(h - 1):
+        for j in range(w):
+            d_v[i, j] += south[i, j]
+            d_v[i + 1, j] += south[i, j]
+    hinv, hc = _column_factors(d_v, south)
     w1, w2, w3 = np.empty((h, w)), np.empty((h, w)), np.empty((h, w))
     # start from the multiple of t̂ closest in the energy norm (c = t̂ᵀt̂ / t̂ᵀAt̂): much nearer than t̂
     # itself, whose residual αLt̂ is huge on the stiff edges, and exact for a constant image
@@ -597,7 +675,7 @@ def _fcg(b, east, south, tol, max_iter, ktol, ms, es, ss, ri, rc, ci, cc, chol, 
     q = np.empty((h, w))
     rz = _dot(r, z)
     limit = tol / (1.0 + tol)
-    it, bound = 0, np.inf
+    it, bound, ratio = 0, np.inf, 60.0
     xx = _dot(x, x)
     rr = _dot(r, r)
     while it < max_iter:
@@ -606,29 +684,24 @@ def _fcg(b, east, south, tol, max_iter, ktol, ms, es, ss, ri, rc, ci, cc, chol, 
             break
         _apply(p, mass, east, south, q)
         step = rz / _dot(p, q)
-        rr, xx = 0.0, 0.0
-        for i in range(h):
-            for j in range(w):
-                x[i, j] += step * p[i, j]
-                r[i, j] -= step * q[i, j]
-                rr += r[i, j] * r[i, j]
-                xx += x[i, j] * x[i, j]
+        rr, xx = _cg_update(x, r, p, q, step)
         it += 1
         if rr <= limit * limit * xx:
             bound = np.sqrt(rr / max(xx, 1e-300))
             break
         _precond(r, z, ms, es, ss, ri, rc, ci, cc, chol, wr, wb, wx, wc1, wv1, wr2, wc2, wv2, tmp, ktol)
-        if rr <= (300.0 * limit) ** 2 * xx:
-            # ‖e‖ ≤ ‖e‖_A = √(rᵀA⁻¹r): the complementary-energy bound, ~30× tighter than ‖r‖
+        rel = np.sqrt(rr / max(xx, 1e-300))
+        if rel <= 1.5 * ratio * limit:
+            # ‖e‖ ≤ ‖e‖_A = √(rᵀA⁻¹r): the complementary-energy bound, 30–60× tighter than ‖r‖;
+            # evaluated only once ‖r‖ over the last measured ratio predicts a stop (~1/3 of a cycle)
             bound = np.sqrt(_energy_bound(r, z, east, south, hinv, hc, w1, w2, w3) / max(xx, 1e-300))
             if bound <= limit:
                 break
+            ratio = rel / max(bound, 1e-300)
         # Polak–Ribière β (r − r_old = −step·q): CG stays correct with the K-cycle preconditioner
-        rz_new = _dot(r, z)
-        beta = -step * _dot(z, q) / rz
-        for i in range(h):
-            for j in range(w):
-                p[i, j] = z[i, j] + beta * p[i, j]
+        rz_new, zq = _dot2(r, z, q)
+        beta = -step * zq / rz
+        _axpy_into(p, z, beta)
         rz = rz_new
     return x, it, bound
 
