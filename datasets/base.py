@@ -6,7 +6,6 @@ ground truth from a root that has ``anno/`` and no images.
 
 from __future__ import annotations
 
-import json
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -28,6 +27,10 @@ class Sequence:
     ground_truth: np.ndarray
     frame_dir: Optional[Path] = None
     attributes: dict[str, bool] = field(default_factory=dict)
+    #: 1-based index of the first frame among the folder's sorted images, for layouts that cut one
+    #: folder into several sequences (UAV123's ``person12_1`` = frames 1-201 of ``person12``). None:
+    #: the folder holds exactly this sequence's frames.
+    first_frame: Optional[int] = None
     _frame_paths: Optional[list[Path]] = field(default=None, repr=False)
 
     def __len__(self) -> int:
@@ -39,11 +42,17 @@ class Sequence:
             if self.frame_dir is None:
                 raise ToolkitError(f"sequence {self.name} has no frames")
             paths = list_images(self.frame_dir)
-            if len(paths) != len(self.ground_truth):
-                raise ToolkitError(
-                    f"sequence {self.name}: {len(paths)} images but {len(self.ground_truth)} ground-truth rows",
-                    self.frame_dir,
-                )
+            n = len(self.ground_truth)
+            if self.first_frame is None:
+                if len(paths) != n:
+                    raise ToolkitError(f"sequence {self.name}: {len(paths)} images but {n} ground-truth rows",
+                                       self.frame_dir)
+            else:
+                last = self.first_frame + n - 1
+                if last > len(paths):
+                    raise ToolkitError(f"sequence {self.name} is frames {self.first_frame}-{last} of the folder, "
+                                       f"which has {len(paths)} images", self.frame_dir)
+                paths = paths[self.first_frame - 1:last]
             self._frame_paths = paths
         return self._frame_paths
 
@@ -83,7 +92,10 @@ class Dataset:
     def select(self, names: Optional[list[str]]) -> "Dataset":
         if not names:
             return self
-        return Dataset(self.name, self.root, [self[n] for n in names])
+        return type(self)(self.name, self.root, [self[n] for n in names])
+
+    def prepare(self, sequences: Optional[list[Sequence]] = None, workers: int = 1, progress: bool = True) -> None:
+        """Make the frames of ``sequences`` (default: all) available before tracking; real data needs nothing."""
 
     @property
     def num_frames(self) -> int:
@@ -116,17 +128,3 @@ def require_root(root: str | os.PathLike | None, dataset: str) -> Path:
     if not path.is_dir():
         raise ToolkitError(f"dataset root of {dataset} not found", path)
     return path
-
-
-def read_attributes_json(root: Path) -> dict[str, dict[str, bool]]:
-    """The toolkit's own ``attributes.json`` at a dataset root: ``{seq: {attr: bool}}`` (optional)."""
-    path = root / "attributes.json"
-    if not path.exists():
-        return {}
-    try:
-        data = json.loads(path.read_text())
-    except json.JSONDecodeError as exc:
-        raise ToolkitError(f"invalid JSON: {exc.msg}", path, exc.lineno) from None
-    if not isinstance(data, dict):
-        raise ToolkitError("expected an object {sequence: {attribute: bool}}", path)
-    return {seq: {a: bool(v) for a, v in attrs.items()} for seq, attrs in data.items()}

@@ -8,7 +8,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from datasets.base import Dataset, Sequence, read_attributes_json, require_root
+from datasets.attributes import find_attributes
+from datasets.base import Dataset, Sequence, require_root
 from toolkit.errors import ToolkitError
 from toolkit.io import read_boxes
 from toolkit.registry import register_dataset
@@ -19,14 +20,12 @@ def load_data_seq_layout(name: str, root: str | Path | None) -> Dataset:
     anno = root / "anno"
     if not anno.is_dir():
         raise ToolkitError(f"no anno/ folder: not a {name} root (expected data_seq/<seq>/ and anno/<seq>.txt)", root)
-    attributes = read_attributes_json(root)
-    sequences = []
-    for gt_file in sorted(anno.glob("*.txt")):
-        seq = gt_file.stem
-        sequences.append(Sequence(seq, read_boxes(gt_file), frame_dir=root / "data_seq" / seq,
-                                  attributes=attributes.get(seq, {})))
-    if not sequences:
+    gt_files = sorted(anno.glob("*.txt"))
+    if not gt_files:
         raise ToolkitError("no ground-truth files (anno/*.txt)", anno)
+    attributes = find_attributes(root, [f.stem for f in gt_files], name)
+    sequences = [Sequence(f.stem, read_boxes(f), frame_dir=root / "data_seq" / f.stem,
+                          attributes=attributes.get(f.stem, {})) for f in gt_files]
     return Dataset(name, root, sequences)
 
 
@@ -42,3 +41,4 @@ def _layout_loader(name: str, doc: str):
 load_uavdark135 = _layout_loader("uavdark135", "UAVDark135 (135 night UAV sequences; data_seq/ + anno/ layout).")
 load_uavdark70 = _layout_loader("uavdark70", "UAVDark70 (70 night UAV sequences; data_seq/ + anno/ layout).")
 load_darktrack2021 = _layout_loader("darktrack2021", "DarkTrack2021 (110 night UAV sequences; data_seq/ + anno/ layout).")
+load_nat2021 = _layout_loader("nat2021", "NAT2021 (night aerial tracking test set; data_seq/ + anno/ layout).")

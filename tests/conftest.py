@@ -30,6 +30,20 @@ def uav123_mini() -> Path:
     return shared_path("data", "uav123_mini")
 
 
+@pytest.fixture(scope="session")
+def real_night() -> dict:
+    """Brightness and noise of the real UAVDark135 person11 night frames: the camera model's targets."""
+    import cv2
+
+    from datasets.camera import frame_statistics
+
+    frames = sorted(shared_path("data", "uavdark135_person11").glob("*.jpg"))
+    stats = [frame_statistics(cv2.imread(str(p))) for p in frames[::4]]
+    means = [s.mean for s in stats]
+    return {"mean": sum(means) / len(means), "mean_min": min(means), "mean_max": max(means),
+            "noise": sum(s.noise for s in stats) / len(stats)}
+
+
 @pytest.fixture(scope="session", autouse=True)
 def _isolated_cache(tmp_path_factory):
     """Generated data goes to a per-session cache unless the caller chose one (keeps ~/.cache clean)."""

@@ -14,7 +14,7 @@ from typing import Optional
 
 from toolkit.errors import ToolkitError
 
-DEFAULT_DATASET = "rendered"
+DEFAULT_DATASET = "synthdark"
 DEFAULT_RESULTS = Path("runs")
 
 
@@ -23,6 +23,14 @@ def _csv(value: str) -> list[str]:
     if not items:
         raise argparse.ArgumentTypeError("expected a comma-separated list of names")
     return items
+
+
+def _float_pair(value: str) -> tuple[float, float]:
+    try:
+        low, high = (float(v) for v in value.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected LO,HI (two numbers), got {value!r}") from None
+    return low, high
 
 
 def _formatter(prog):
@@ -94,6 +102,26 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--weights", type=Path, help="enhancer weights file")
     p.add_argument("--out", type=Path, required=True, help="output folder")
     p.set_defaults(func=cmd_enhance)
+
+    p = sub.add_parser("darken", formatter_class=_formatter, help="write a night version of a normal-light dataset",
+                       description="Render every sequence of a normal-light dataset through the project's night "
+                                   "camera model (linear-light exposure drop, street-lamp pools, orange cast, shot "
+                                   "and read noise, 8-bit quantisation, JPEG) into OUT in the data_seq/ + anno/ "
+                                   "layout, with the same ground truth, attributes.json and darken.json (all "
+                                   "parameters). Deterministic for a seed; an interrupted run resumes. Load the "
+                                   "result with --dataset uavdark135 --root OUT.")
+    p.add_argument("--dataset", required=True, help="source dataset name, see `toolkit list datasets`")
+    p.add_argument("--root", type=Path, help="source dataset root")
+    p.add_argument("--out", type=Path, required=True, help="output folder (must differ from --root)")
+    p.add_argument("--sequences", type=_csv, metavar="a,b", help="only these sequences")
+    p.add_argument("--seed", type=int, default=0, help="random seed (default: %(default)s)")
+    p.add_argument("--exposure", type=_float_pair, default=(7.0, 13.0), metavar="LO,HI",
+                   help="range of the per-sequence mean brightness (grey levels 0-255) the camera's "
+                        "auto-exposure settles on; real UAVDark135 frames: 7-12 (default: 7,13)")
+    p.add_argument("--iv", action="store_true",
+                   help="illumination variation: the light changes by 2.5-4x during each sequence (flags IV)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=cmd_darken)
 
     p = sub.add_parser("bench", formatter_class=_formatter, help="speed benchmarks against a baseline in the same run")
     p.add_argument("target", choices=["eval", "enhancers"],
@@ -262,6 +290,16 @@ def cmd_bench(args) -> int:
     if args.target == "enhancers":
         return bench_enhancers()
     return bench_eval(sequences=args.sequences, frames=args.frames, runs=args.runs)
+
+
+def cmd_darken(args) -> int:
+    from datasets.darken import darken_dataset
+
+    dataset = load_dataset(args.dataset, args.root).select(args.sequences)
+    out = darken_dataset(dataset, args.out, seed=args.seed, exposure=args.exposure, iv=args.iv,
+                         progress=not args.no_progress)
+    print(f"{len(dataset)} sequences written to {out} (load with --dataset uavdark135 --root {out})")
+    return 0
 
 
 def cmd_enhance(args) -> int:

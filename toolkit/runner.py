@@ -215,8 +215,9 @@ def run(dataset: Dataset, specs: list[RunSpec], results: Path, workers: int = 1,
     if len(set(names)) != len(names):
         raise ToolkitError(f"two runs would write to the same folder: {names}")
     folders = {}
-    for spec in specs:
-        mode = check_spec(spec)
+    modes = [check_spec(spec) for spec in specs]
+    dataset.prepare(workers=workers, progress=progress)
+    for spec, mode in zip(specs, modes):
         folder = run_dir(results, dataset, spec)
         folder.mkdir(parents=True, exist_ok=True)
         _remove_stale_temporaries(folder)

@@ -47,7 +47,8 @@ def test_workers_2_equals_workers_1(rendered, tmp_path):
 
 
 def test_killed_run_leaves_no_partial_file_and_resumes(tmp_path):
-    cmd = [sys.executable, "-m", "toolkit", "run", "--tracker", "mil", "--results", str(tmp_path), "--no-progress"]
+    cmd = [sys.executable, "-m", "toolkit", "run", "--tracker", "mil", "--dataset", "rendered", "--results", str(tmp_path),
+           "--no-progress"]
     folder = tmp_path / "rendered" / "mil_identity"
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     deadline = time.time() + 120

@@ -13,25 +13,11 @@ from typing import Optional
 
 import numpy as np
 
+from datasets.attributes import derived_attributes
 from datasets.base import Dataset
 from toolkit.errors import ToolkitError
 from toolkit.evaluation.conventions import get_convention
 from toolkit.io import read_boxes
-
-FM_PIXELS = 20.0  # UAV123: fast motion = centre moves > 20 px between consecutive frames
-LR_PIXELS = 400.0  # UAV123: low resolution = some box has fewer than 400 pixels
-
-
-def derived_attributes(gt: np.ndarray) -> dict[str, bool]:
-    """FM and LR from the ground truth alone, with the UAV123 definitions."""
-    valid = (gt[:, 2] > 0) & (gt[:, 3] > 0)
-    centre = gt[:, :2] + gt[:, 2:] / 2
-    step = np.linalg.norm(np.diff(centre, axis=0), axis=1)
-    both = valid[1:] & valid[:-1]
-    fm = bool(np.any(step[both] > FM_PIXELS)) if both.any() else False
-    area = gt[valid, 2] * gt[valid, 3]
-    return {"FM": fm, "LR": bool(np.any(area < LR_PIXELS))}
-
 
 def discover_runs(runs_dir: Path, only: Optional[list[str]] = None) -> list[str]:
     if not runs_dir.is_dir():

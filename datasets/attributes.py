@@ -1,0 +1,113 @@
+"""Per-sequence attribute flags (IV, FM, LR, ...) from the three file formats benchmarks ship.
+
+- the toolkit's own ``attributes.json`` at a dataset root: ``{"<seq>": {"IV": true, "FM": false}}``;
+- pysot-style dataset JSON (``UAV123.json``, ``UAVDark135.json`` ...): ``{"<seq>": {"attr": [...], ...}}``
+  with abbreviations or UAV123's full names ("Illumination Variation");
+- UAV123-style ``att/<seq>.txt``: one line of 0/1 flags in UAV123's attribute order.
+
+Names are normalised to the usual abbreviations. Where a dataset has none of these, the evaluation
+derives FM and LR from the ground truth with :func:`derived_attributes`.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Iterable
+
+import numpy as np
+
+from toolkit.errors import ToolkitError
+
+#: The 12 attributes of UAV123 in the order of its ``att/<seq>.txt`` files.
+UAV123_ATTRIBUTES = ("SV", "ARC", "LR", "FM", "FOC", "POC", "OV", "BC", "IV", "VC", "CM", "SOB")
+
+FULL_NAMES = {
+    "scale variation": "SV", "aspect ratio change": "ARC", "low resolution": "LR", "fast motion": "FM",
+    "full occlusion": "FOC", "partial occlusion": "POC", "out-of-view": "OV", "out of view": "OV",
+    "background clutter": "BC", "background clutters": "BC", "illumination variation": "IV",
+    "viewpoint change": "VC", "camera motion": "CM", "similar object": "SOB", "occlusion": "OCC",
+    "deformation": "DEF", "motion blur": "MB", "in-plane rotation": "IPR", "out-of-plane rotation": "OPR",
+}
+
+Attributes = dict[str, dict[str, bool]]
+
+FM_PIXELS = 20.0  # UAV123: fast motion = centre moves > 20 px between consecutive frames
+LR_PIXELS = 400.0  # UAV123: low resolution = some box has fewer than 400 pixels
+
+
+def derived_attributes(gt: np.ndarray) -> dict[str, bool]:
+    """FM and LR from the ground truth alone, with the UAV123 definitions (NaN rows skipped)."""
+    valid = (gt[:, 2] > 0) & (gt[:, 3] > 0)
+    centre = gt[:, :2] + gt[:, 2:] / 2
+    step = np.linalg.norm(np.diff(centre, axis=0), axis=1)
+    both = valid[1:] & valid[:-1]
+    fm = bool(np.any(step[both] > FM_PIXELS)) if both.any() else False
+    area = gt[valid, 2] * gt[valid, 3]
+    return {"FM": fm, "LR": bool(np.any(area < LR_PIXELS))}
+
+
+def normalise_name(name: str) -> str:
+    key = name.strip()
+    return FULL_NAMES.get(key.lower(), key.upper() if len(key) <= 4 else key)
+
+
+def _load_json(path: Path):
+    try:
+        return json.loads(path.read_text(encoding="utf-8"))
+    except json.JSONDecodeError as exc:
+        raise ToolkitError(f"invalid JSON: {exc.msg}", path, exc.lineno) from None
+
+
+def read_attributes_json(path: Path) -> Attributes:
+    """The toolkit's own format: ``{seq: {attribute: bool}}``."""
+    data = _load_json(path)
+    if not isinstance(data, dict) or not all(isinstance(v, dict) for v in data.values()):
+        raise ToolkitError('expected an object {"<sequence>": {"<attribute>": true|false}}', path)
+    return {seq: {normalise_name(a): bool(v) for a, v in flags.items()} for seq, flags in data.items()}
+
+
+def read_pysot_json(path: Path) -> Attributes:
+    """pysot's dataset JSON: the ``attr`` list of every sequence (other keys are ignored)."""
+    data = _load_json(path)
+    if not isinstance(data, dict):
+        raise ToolkitError("expected a pysot dataset object {sequence: {..., \"attr\": [...]}}", path)
+    out: Attributes = {}
+    for seq, entry in data.items():
+        if isinstance(entry, dict) and isinstance(entry.get("attr"), list):
+            out[seq] = {normalise_name(str(a)): True for a in entry["attr"]}
+    return out
+
+
+def read_att_file(path: Path, names: tuple[str, ...] = UAV123_ATTRIBUTES) -> dict[str, bool]:
+    """One UAV123-style ``att/<seq>.txt``: ``len(names)`` 0/1 flags separated by commas or spaces."""
+    tokens = path.read_text(encoding="utf-8").replace(",", " ").split()
+    if len(tokens) != len(names) or any(t not in ("0", "1") for t in tokens):
+        raise ToolkitError(f"expected {len(names)} flags 0/1 ({', '.join(names)}), got {' '.join(tokens)!r}", path, 1)
+    return {name: token == "1" for name, token in zip(names, tokens)}
+
+
+def read_att_folder(folder: Path, sequences: Iterable[str]) -> Attributes:
+    out: Attributes = {}
+    for seq in sequences:
+        path = folder / f"{seq}.txt"
+        if path.is_file():
+            out[seq] = read_att_file(path)
+    return out
+
+
+def find_attributes(root: Path, sequences: Iterable[str], dataset_name: str = "",
+                    att_folders: Iterable[Path] = ()) -> Attributes:
+    """Attributes of ``sequences`` from the first source found at ``root`` (own JSON, pysot JSON, att/)."""
+    sequences = list(sequences)
+    own = root / "attributes.json"
+    if own.is_file():
+        return read_attributes_json(own)
+    wanted = dataset_name.lower().replace("_", "")
+    for candidate in sorted(root.glob("*.json")):
+        if candidate.stem.lower().replace("_", "").replace("@", "") == wanted:
+            return read_pysot_json(candidate)
+    for folder in [*att_folders, root / "att", root / "anno" / "att"]:
+        if folder.is_dir():
+            return read_att_folder(folder, sequences)
+    return {}

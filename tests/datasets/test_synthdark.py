@@ -1,0 +1,78 @@
+"""``synthdark``: structure, attributes, determinism, day/night twins, and the day→night gap a tracker shows on it."""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+import pytest
+
+from datasets.camera import frame_statistics
+from datasets.synthdark import FRAME_SIZE, RECIPES, make_geometry, render_sequence
+from toolkit.evaluation.report import evaluate
+from toolkit.registry import create_dataset
+from toolkit.runner import RunSpec, run
+
+# a car, a fast car (FM, IV), a car with IV and a person: about 530 frames per twin
+GAP_SEQUENCES = ["car05", "car06", "car09", "person03"]
+
+
+@pytest.fixture(scope="module")
+def twins():
+    return create_dataset("synthdark"), create_dataset("synthdark_day")
+
+
+def test_structure_and_attributes_without_rendering(twins):
+    night, day = twins
+    assert 12 <= len(night) <= 20 and [s.name for s in night] == [s.name for s in day]
+    for seq in night:
+        assert 100 <= len(seq) <= 200
+        np.testing.assert_array_equal(seq.ground_truth, day[seq.name].ground_truth)
+        gt = seq.ground_truth
+        assert (gt[:, 2:] > 0).all() and (gt[:, 0] >= 0).all() and (gt[:, 0] + gt[:, 2] <= FRAME_SIZE[0]).all()
+    for attribute in ("IV", "FM", "LR"):
+        assert sum(s.attributes[attribute] for s in night) >= 4, attribute
+    # FM and LR follow the UAV123 definitions on the ground truth; recipes ask for them
+    for (name, _, flags), seq in zip(RECIPES, night):
+        for attribute in ("FM", "LR"):
+            assert seq.attributes[attribute] == (attribute in flags), (name, attribute)
+
+
+def test_geometry_is_deterministic_and_seeded():
+    a, b, other = make_geometry(3), make_geometry(3), make_geometry(3, seed=1)
+    np.testing.assert_array_equal(a.ground_truth(), b.ground_truth())
+    assert not np.array_equal(a.ground_truth()[:50], other.ground_truth()[:50])
+
+
+def test_rendering_is_deterministic_and_night_is_dark(twins, tmp_path, real_night):
+    night, day = twins
+    seq = night["car09"]
+    cached = seq.frame_paths  # renders into the cache
+    render_sequence(seq.geometry, tmp_path / "again")
+    for k in (0, 50, len(seq) - 1):
+        assert (tmp_path / "again" / "night" / cached[k].name).read_bytes() == cached[k].read_bytes()
+    frame = seq.load_frame(0)
+    assert frame.shape == (FRAME_SIZE[1], FRAME_SIZE[0], 3)
+    day_frame = day["car09"].load_frame(0)
+    assert frame_statistics(day_frame).mean > 60
+    stats = frame_statistics(frame)
+    assert real_night["mean_min"] - 2 <= stats.mean <= real_night["mean_max"] + 2
+    assert 0.5 * real_night["noise"] <= stats.noise <= 2.5 * real_night["noise"]
+    blue, green, red = stats.mean_bgr
+    assert red > green > blue
+
+
+def test_iv_sequences_change_illumination(twins):
+    night, _ = twins
+    seq = night["car09"]  # IV: the light rises by ≥ 2.5× during the sequence
+    first, last = (frame_statistics(seq.load_frame(k)).mean for k in (0, len(seq) - 1))
+    assert max(first, last) / min(first, last) > 1.8
+
+
+def test_day_to_night_gap_for_csrt(twins, tmp_path):
+    night, day = (d.select(GAP_SEQUENCES) for d in twins)
+    scores = {}
+    for dataset in (night, day):
+        run(dataset, [RunSpec("csrt", "identity")], tmp_path, workers=2, progress=False)
+        report = evaluate(dataset, tmp_path / dataset.name)
+        scores[dataset.name] = report["runs"]["csrt_identity"]["overall"]["success_auc"]
+    assert scores["synthdark"] < scores["synthdark_day"] - 0.1, scores
