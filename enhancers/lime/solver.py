@@ -55,6 +55,34 @@ def _window_sum(g: np.ndarray, kernel: np.ndarray) -> np.ndarray:
     return cv2.sepFilter2D(g, cv2.CV_64F, kernel, kernel, borderType=cv2.BORDER_CONSTANT)
 
 
+@nb.njit(cache=True)
+def _window_weights(windowed, ones_r, ones_c, eps, gradient, eps2):
+    """ones_r[i]·ones_c[j] / (|windowed| + eps), further divided by (|gradient| + eps2) when a gradient
+    is given (one pass instead of numpy's five temporaries)."""
+    h, w = windowed.shape
+    out = np.empty((h, w))
+    for i in range(h):
+        for j in range(w):
+            d = abs(windowed[i, j]) + eps
+            if gradient.shape[0] > 0:
+                d *= abs(gradient[i, j]) + eps2
+            out[i, j] = ones_r[i] * ones_c[j] / d
+    return out
+
+
+def _strategy3(gradient: np.ndarray, eps: float, sigma: float, divide_by_gradient: bool) -> np.ndarray:
+    kernel = gaussian_window(sigma)
+    if gradient.size == 0:
+        return np.ones_like(gradient) / (np.abs(gradient) + eps) if divide_by_gradient else np.ones_like(gradient)
+    # the window sum of ones is separable: outer product of the 1-D sums
+    r = len(kernel) // 2
+    ones_r = np.convolve(np.ones(gradient.shape[0]), kernel)[r:r + gradient.shape[0]]
+    ones_c = np.convolve(np.ones(gradient.shape[1]), kernel)[r:r + gradient.shape[1]]
+    g = np.ascontiguousarray(gradient, dtype=np.float64)
+    return _window_weights(_window_sum(g, kernel), ones_r, ones_c, float(eps),
+                           g if divide_by_gradient else np.empty((0, 0)), float(eps))
+
+
 def strategy_weights(gradient: np.ndarray, strategy: int, eps: float, sigma: float) -> np.ndarray:
     """W_d of the paper's three strategies for one direction's gradient ∇_d T̂ (forward differences).
 
@@ -68,14 +96,7 @@ def strategy_weights(gradient: np.ndarray, strategy: int, eps: float, sigma: flo
     if strategy == 2:
         return 1.0 / (np.abs(gradient) + eps)
     if strategy == 3:
-        kernel = gaussian_window(sigma)
-        # the window sum of ones is separable: outer product of the 1-D sums
-        if gradient.size == 0:
-            return np.ones_like(gradient)
-        r = len(kernel) // 2
-        ones_r = np.convolve(np.ones(gradient.shape[0]), kernel)[r:r + gradient.shape[0]]
-        ones_c = np.convolve(np.ones(gradient.shape[1]), kernel)[r:r + gradient.shape[1]]
-        return np.outer(ones_r, ones_c) / (np.abs(_window_sum(gradient, kernel)) + eps)
+        return _strategy3(gradient, eps, sigma, False)
     raise ValueError(f"LIME weight strategy must be 1, 2 or 3, got {strategy!r}")
 
 
@@ -83,10 +104,15 @@ def smoothness_weights(t_hat: np.ndarray, strategy: int = 3, eps: float = 1e-3,
                        sigma: float = 2.0) -> tuple[np.ndarray, np.ndarray]:
     """(A_h, A_v) = W_d / (|∇_d T̂| + ε): the coefficients of D_dᵀ diag(A_d) D_d."""
     t_hat = np.asarray(t_hat, dtype=np.float64)
+    if strategy not in STRATEGIES:
+        raise ValueError(f"LIME weight strategy must be 1, 2 or 3, got {strategy!r}")
     out = []
     for axis in (1, 0):
         g = np.diff(t_hat, axis=axis)
-        out.append(strategy_weights(g, strategy, eps, sigma) / (np.abs(g) + eps))
+        if strategy == 3:  # fused: W_d and the division by |∇_d T̂| + ε in one pass
+            out.append(_strategy3(g, eps, sigma, True))
+        else:
+            out.append(strategy_weights(g, strategy, eps, sigma) / (np.abs(g) + eps))
     return out[0], out[1]
 
 
@@ -99,6 +125,28 @@ def _edge_arrays(a_h: np.ndarray, a_v: np.ndarray, alpha: float) -> tuple[np.nda
     south = np.zeros((h, w))
     south[:-1] = alpha * a_v
     return east, south
+
+
+@nb.njit(cache=True)
+def _edge_arrays_both(a_h, a_v, alpha):
+    """:func:`_edge_arrays` in one pass, with float32 copies for the multigrid hierarchy."""
+    h, w = a_v.shape[0] + 1, a_h.shape[1] + 1
+    # np.empty, not np.zeros: calloc'ed pages would be faulted in afresh on every call
+    east, south = np.empty((h, w)), np.empty((h, w))
+    e32, s32 = np.empty((h, w), np.float32), np.empty((h, w), np.float32)
+    for i in range(h):
+        for j in range(w - 1):
+            v = alpha * a_h[i, j]
+            east[i, j] = v
+            e32[i, j] = v
+        east[i, w - 1] = 0.0
+        e32[i, w - 1] = 0.0
+    for i in range(h):
+        for j in range(w):
+            v = alpha * a_v[i, j] if i < h - 1 else 0.0
+            south[i, j] = v
+            s32[i, j] = v
+    return east, south, e32, s32
 
 
 def assemble_matrix(a_h: np.ndarray, a_v: np.ndarray, alpha: float) -> sp.csc_matrix:
@@ -170,22 +218,76 @@ def solve_direct_loop(t_hat: np.ndarray, a_h: np.ndarray, a_v: np.ndarray, alpha
 # The whole solve (hierarchy set-up, the K-cycle on every level, the coarsest level's dense Cholesky
 # solve and the outer flexible CG with its stopping bound) is one compiled call: no Python per cycle.
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, fastmath=True)
 def _apply(x, mass, east, south, y):
+    """y = A x. Boundaries peeled and the vertical couplings added row-wise, so that every inner loop
+    runs branch-free along memory (vectorised)."""
     h, w = x.shape
     for i in range(h):
+        if w == 1:
+            y[i, 0] = mass[i, 0] * x[i, 0]
+        else:
+            y[i, 0] = mass[i, 0] * x[i, 0] + east[i, 0] * (x[i, 0] - x[i, 1])
+            for j in range(1, w - 1):
+                xc = x[i, j]
+                y[i, j] = (mass[i, j] * xc + east[i, j] * (xc - x[i, j + 1])
+                           + east[i, j - 1] * (xc - x[i, j - 1]))
+            y[i, w - 1] = mass[i, w - 1] * x[i, w - 1] + east[i, w - 2] * (x[i, w - 1] - x[i, w - 2])
+        if i + 1 < h:
+            for j in range(w):
+                y[i, j] += south[i, j] * (x[i, j] - x[i + 1, j])
+        if i > 0:
+            for j in range(w):
+                y[i, j] += south[i - 1, j] * (x[i, j] - x[i - 1, j])
+
+
+@nb.njit(cache=True, fastmath=True)
+def _apply_unit(x, east, south, y):
+    """y = A x for the fine level, whose mass is 1 (no mass array to stream)."""
+    h, w = x.shape
+    for i in range(h):
+        if w == 1:
+            y[i, 0] = x[i, 0]
+        else:
+            y[i, 0] = x[i, 0] + east[i, 0] * (x[i, 0] - x[i, 1])
+            for j in range(1, w - 1):
+                xc = x[i, j]
+                y[i, j] = xc + east[i, j] * (xc - x[i, j + 1]) + east[i, j - 1] * (xc - x[i, j - 1])
+            y[i, w - 1] = x[i, w - 1] + east[i, w - 2] * (x[i, w - 1] - x[i, w - 2])
+        if i + 1 < h:
+            for j in range(w):
+                y[i, j] += south[i, j] * (x[i, j] - x[i + 1, j])
+        if i > 0:
+            for j in range(w):
+                y[i, j] += south[i - 1, j] * (x[i, j] - x[i - 1, j])
+
+
+@nb.njit(cache=True, fastmath=True)
+def _apply_dots(c, mass, east, south, v, r):
+    """v = A c; returns (c·v, c·r, r·r)."""
+    _apply(c, mass, east, south, v)
+    h, w = c.shape
+    a, b, d = 0.0, 0.0, 0.0
+    for i in range(h):
         for j in range(w):
-            xc = x[i, j]
-            v = mass[i, j] * xc
-            if j + 1 < w:
-                v += east[i, j] * (xc - x[i, j + 1])
-            if j > 0:
-                v += east[i, j - 1] * (xc - x[i, j - 1])
-            if i + 1 < h:
-                v += south[i, j] * (xc - x[i + 1, j])
-            if i > 0:
-                v += south[i - 1, j] * (xc - x[i - 1, j])
-            y[i, j] = v
+            a += c[i, j] * v[i, j]
+            b += c[i, j] * r[i, j]
+            d += r[i, j] * r[i, j]
+    return a, b, d
+
+
+@nb.njit(cache=True, fastmath=True)
+def _apply_dots3(c2, mass, east, south, v2, v1, r2):
+    """v2 = A c2; returns (c2·v1, c2·v2, c2·r2)."""
+    _apply(c2, mass, east, south, v2)
+    h, w = c2.shape
+    a, b, d = 0.0, 0.0, 0.0
+    for i in range(h):
+        for j in range(w):
+            a += c2[i, j] * v1[i, j]
+            b += c2[i, j] * v2[i, j]
+            d += c2[i, j] * r2[i, j]
+    return a, b, d
 
 
 @nb.njit(cache=True)
@@ -487,8 +589,7 @@ def _kcycle(ms, es, ss, ri, rc, ci, cc, chol, wr, wb, wx, wc1, wv1, wr2, wc2, wv
             rk, xk, c1, v1, r2 = wb[k], wx[k], wc1[k], wv1[k], wr2[k]
             hk, wk = rk.shape
             if which[k] == 1:
-                _apply(c1, ms[k], es[k], ss[k], v1)
-                rho1, a1, rr = _dot(c1, v1), _dot(c1, rk), _dot(rk, rk)
+                rho1, a1, rr = _apply_dots(c1, ms[k], es[k], ss[k], v1, rk)
                 f1 = a1 / rho1
                 r2r2 = 0.0
                 for i in range(hk):
@@ -508,8 +609,7 @@ def _kcycle(ms, es, ss, ri, rc, ci, cc, chol, wr, wb, wx, wc1, wv1, wr2, wc2, wv
             else:
                 c2, v2 = wc2[k], wv2[k]
                 f1, rho1 = f1s[k], rho1s[k]
-                _apply(c2, ms[k], es[k], ss[k], v2)
-                gamma, beta, a2 = _dot(c2, v1), _dot(c2, v2), _dot(c2, r2)
+                gamma, beta, a2 = _apply_dots3(c2, ms[k], es[k], ss[k], v2, v1, r2)
                 rho2 = beta - gamma * gamma / rho1
                 g1, g2 = f1 - gamma * a2 / (rho1 * rho2), a2 / rho2
                 for i in range(hk):
@@ -648,20 +748,14 @@ def _fcg(b, east, south, tol, max_iter, ktol, ms, es, ss, ri, rc, ci, cc, chol, 
     """Flexible CG from x = b, preconditioned by one K-cycle of the float32 hierarchy per step, until
     a guaranteed bound on ‖x − x_ref‖ is ≤ tol/(1 + tol)·‖x‖ (see :func:`solve_multigrid`)."""
     h, w = b.shape
-    mass = np.ones((h, w))
     tmp = np.empty(chol.shape[0])
-    # exact (float64) column factors of H = I + αL_v for the stopping bound
-    d_v = mass.copy()
-    for i in range(h - 1):
-        for j in range(w):
-            d_v[i, j] += south[i, j]
-            d_v[i + 1, j] += south[i, j]
-    hinv, hc = _column_factors(d_v, south)
-    w1, w2, w3 = np.empty((h, w)), np.empty((h, w)), np.empty((h, w))
+    # the stopping bound's arrays, set up on its first use
+    hinv, hc = np.empty((0, 0)), np.empty((0, 0))
+    w1, w2, w3 = np.empty((0, 0)), np.empty((0, 0)), np.empty((0, 0))
     # start from the multiple of t̂ closest in the energy norm (c = t̂ᵀt̂ / t̂ᵀAt̂): much nearer than t̂
     # itself, whose residual αLt̂ is huge on the stiff edges, and exact for a constant image
     r = np.empty((h, w))
-    _apply(b, mass, east, south, r)
+    _apply_unit(b, east, south, r)
     bab = _dot(b, r)
     c = _dot(b, b) / bab if bab > 0 else 0.0
     x = np.empty((h, w))
@@ -682,7 +776,7 @@ def _fcg(b, east, south, tol, max_iter, ktol, ms, es, ss, ri, rc, ci, cc, chol, 
         bound = np.sqrt(rr / max(xx, 1e-300))  # ‖e‖ ≤ ‖r‖ since λ_min(A) = 1
         if bound <= limit:
             break
-        _apply(p, mass, east, south, q)
+        _apply_unit(p, east, south, q)
         step = rz / _dot(p, q)
         rr, xx = _cg_update(x, r, p, q, step)
         it += 1
@@ -694,6 +788,15 @@ def _fcg(b, east, south, tol, max_iter, ktol, ms, es, ss, ri, rc, ci, cc, chol, 
         if rel <= 1.5 * ratio * limit:
             # ‖e‖ ≤ ‖e‖_A = √(rᵀA⁻¹r): the complementary-energy bound, 30–60× tighter than ‖r‖;
             # evaluated only once ‖r‖ over the last measured ratio predicts a stop (~1/3 of a cycle)
+            if hinv.shape[0] == 0:
+                # exact (float64) column factors of H = I + αL_v
+                d_v = np.ones((h, w))
+                for i in range(h - 1):
+                    for j in range(w):
+                        d_v[i, j] += south[i, j]
+                        d_v[i + 1, j] += south[i, j]
+                hinv, hc = _column_factors(d_v, south)
+                w1, w2, w3 = np.empty((h, w)), np.empty((h, w)), np.empty((h, w))
             bound = np.sqrt(_energy_bound(r, z, east, south, hinv, hc, w1, w2, w3) / max(xx, 1e-300))
             if bound <= limit:
                 break
@@ -721,9 +824,9 @@ def solve_multigrid(t_hat: np.ndarray, a_h: np.ndarray, a_v: np.ndarray, alpha: 
     proof, which saves a few iterations. ``info`` receives ``iterations`` and ``residual`` (the
     bound β/‖t‖ reached)."""
     b = np.ascontiguousarray(t_hat, dtype=np.float64)
-    east, south = _edge_arrays(a_h, a_v, alpha)
-    levels = _hierarchy(np.ones(b.shape, np.float32), east.astype(np.float32), south.astype(np.float32),
-                        coarsest)
+    east, south, e32, s32 = _edge_arrays_both(np.ascontiguousarray(a_h, np.float64),
+                                              np.ascontiguousarray(a_v, np.float64), float(alpha))
+    levels = _hierarchy(np.ones(b.shape, np.float32), e32, s32, coarsest)
     x, it, bound = _fcg(b, east, south, float(tol), int(max_iter), float(kcycle_tol), *levels)
     if info is not None:
         info.update(iterations=int(it), residual=float(bound))
