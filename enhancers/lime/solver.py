@@ -17,8 +17,9 @@ Solvers, same system, same weights:
   ordering (scipy). The reference in tests and the benchmark.
 * :func:`solve_multigrid` — the default: flexible conjugate gradients preconditioned by an
   aggregation multigrid K-cycle (Notay's Krylov-accelerated cycle) with alternating zebra line
-  Gauss–Seidel smoothing, numba-compiled, full resolution. It stops on a residual that provably
-  bounds ‖t − t_ref‖/‖t_ref‖ by 1e-3 (see its docstring).
+  Gauss–Seidel smoothing, numba-compiled, full resolution; the whole solve is one compiled call. It
+  stops on a computed upper bound of ‖t − t_ref‖ (the residual, or near convergence a tighter
+  complementary-energy bound) that guarantees ‖t − t_ref‖/‖t_ref‖ ≤ 1e-3 (see its docstring).
 * :func:`assemble_matrix_loop` — a faithful port of how the widely used public Python LIME port
   assembles the matrix (a Python loop over pixels and their neighbours); the benchmark's baseline.
 
@@ -28,7 +29,11 @@ apart. Measured at 271×287 (LIME image 1): Jacobi-PCG has 10 % error after 400 
 CG preconditioned and warm-started by the DCT solve of the constant-weight problem (geometric-mean
 weight) still has 1.2e-3 error after 300; point red-black Gauss–Seidel aggregation V-cycles need
 30–50 PCG iterations (point smoothing fails on the strongly anisotropic couplings along edges).
-Line smoothing plus the K-cycle gets below 1e-3 in 8 iterations. See ``toolkit.bench.bench_lime``.
+Line smoothing plus the K-cycle gets below 1e-3 in 6–9 iterations. Tried and dropped (measured): numba
+``parallel=True`` sweeps (3–7× *slower* on this shared 2-core machine), a V-cycle instead of the K-cycle
+(12–28 iterations), no column sweeps on the fine level (43 iterations), no post-smoothing (13),
+other coarsest sizes / K-cycle thresholds (no gain), a masked contiguous column sweep (no gain at
+960×540, memory-bound). See ``toolkit.bench.bench_lime``.
 """
 
 from __future__ import annotations

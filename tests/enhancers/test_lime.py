@@ -6,6 +6,7 @@ import cv2
 import numpy as np
 import pytest
 import scipy.sparse as sp
+import scipy.sparse.linalg  # noqa: F401  (sp.linalg)
 
 from enhancers.lime import LIME
 from enhancers.lime import solver as S
@@ -151,9 +152,39 @@ def test_fast_solver_matches_direct_for_other_strategies(lime_lowlight, strategy
     info = {}
     fast = S.solve_multigrid(t_hat, a_h, a_v, 0.15, info=info)
     reference = S.solve_direct(t_hat, a_h, a_v, 0.15)
-    # the stopping rule's bound: ‖e‖ ≤ ‖r‖ because A's smallest eigenvalue is 1
+    # the stopping rule's guaranteed bound (info["residual"] = β/‖t‖ with ‖t − t_ref‖ ≤ β)
     assert np.linalg.norm(fast - reference) <= info["residual"] * np.linalg.norm(fast) * (1 + 1e-6)
     assert _rel(fast, reference) <= 1e-3
+
+
+def test_energy_bound_is_an_upper_bound_and_exact_at_the_error(small_system):
+    """_energy_bound(r, δ) ≥ rᵀA⁻¹r ≥ ‖A⁻¹r‖² for every δ, with equality (first) at δ = A⁻¹r."""
+    t_hat, a_h, a_v = small_system
+    east, south = S._edge_arrays(a_h, a_v, 0.15)
+    a = S.assemble_matrix(a_h, a_v, 0.15)
+    d_v = np.ones_like(t_hat)
+    d_v[:-1] += south[:-1]
+    d_v[1:] += south[:-1]
+    inv, c = S._column_factors(d_v, south)
+    work = [np.empty_like(t_hat) for _ in range(3)]
+    rng = np.random.default_rng(2)
+    for _ in range(5):
+        r = rng.standard_normal(t_hat.shape)
+        e = sp.linalg.spsolve(a.tocsc(), r.ravel())
+        energy = float(r.ravel() @ e)
+        assert np.linalg.norm(e) ** 2 <= energy * (1 + 1e-12)
+        for delta in (np.zeros_like(r), rng.standard_normal(r.shape), e.reshape(r.shape) * 0.7):
+            assert S._energy_bound(r, delta, east, south, inv, c, *work) >= energy * (1 - 1e-9)
+        np.testing.assert_allclose(S._energy_bound(r, e.reshape(r.shape), east, south, inv, c, *work), energy,
+                                   rtol=1e-8)
+
+
+def test_fast_solver_is_repeatable_and_handles_a_black_image():
+    t_hat = _t_hat(_night_crops()["patch_255_dark"])
+    a_h, a_v = S.smoothness_weights(t_hat)
+    np.testing.assert_array_equal(S.solve_multigrid(t_hat, a_h, a_v, 0.15), S.solve_multigrid(t_hat, a_h, a_v, 0.15))
+    zero = np.zeros((40, 50))
+    assert (S.solve_multigrid(zero, *S.smoothness_weights(zero), 0.15) == 0).all()
 
 
 @pytest.mark.parametrize("shape", [(1, 9), (9, 1), (2, 2), (3, 50), (64, 2)])
