@@ -117,45 +117,78 @@ def build_plugins(spec: RunSpec):
 
 def track_sequence(spec: RunSpec, sequence: Sequence, on_frame: Optional[Callable[[], None]] = None) -> SequenceResult:
     """Run one tracker/enhancer pair over one sequence (OPE: init on frame 0's ground truth)."""
-    tracker, enhancer, mode = build_plugins(spec)
+    return track_sequence_group([spec], sequence, on_frame)[0]
+
+
+def track_sequence_group(specs: list[RunSpec], sequence: Sequence,
+                         on_frame: Optional[Callable[[], None]] = None) -> list[SequenceResult]:
+    """Several runs over one pass of the sequence's frames.
+
+    Runs in ``frame`` mode with the same enhancer share one enhancement per frame (it does not depend
+    on the tracker); each run's enhancer time is still that full enhancement, as if it ran alone.
+    ``roi`` and ``patch`` runs go one per group, since their enhancement depends on the tracker.
+    """
+    plugins = [build_plugins(spec) for spec in specs]
+    modes = {mode for _, _, mode in plugins}
+    if len(specs) > 1 and (modes != {"frame"} or len({(s.enhancer, _params_key(s)) for s in specs}) > 1):
+        raise AssertionError("only frame-mode runs of one enhancer share a pass")
     n = len(sequence)
     if n == 0:
         raise ToolkitError(f"sequence {sequence.name} has no frames")
     init_box = tuple(float(v) for v in sequence.ground_truth[0])
-    boxes = np.zeros((n, 4), np.float64)
-    enhancer_s = np.zeros(n)
-    tracker_s = np.zeros(n)
-    timed = _TimedEnhancer(enhancer)
-    if mode == "patch":
-        tracker.set_enhancer(timed)
-    previous = init_box
+    results = [SequenceResult(np.zeros((n, 4)), np.zeros(n), np.zeros(n)) for _ in specs]
+    timed = [_TimedEnhancer(enhancer) for _, enhancer, _ in plugins]
+    for (tracker, _, mode), t in zip(plugins, timed):
+        if mode == "patch":
+            tracker.set_enhancer(t)
+    previous = [init_box] * len(specs)
     for index, frame in enumerate(sequence.frames()):
         if index >= n:
             break
-        start = time.perf_counter()
-        if mode == "frame":
-            frame = enhancer(frame)
-        elif mode == "roi":
-            x0, y0, x1, y1 = roi_window(previous, frame.shape, spec.roi_scale)
-            enhanced = enhancer(np.ascontiguousarray(frame[y0:y1, x0:x1]))
-            frame = frame.copy()  # the sequence's frame stays untouched
-            frame[y0:y1, x0:x1] = enhanced
-        enhancer_s[index] = time.perf_counter() - start
-        timed.seconds = 0.0
-        start = time.perf_counter()
-        if index == 0:
-            tracker.init(frame, init_box)
-            box = init_box
-        else:
-            box = tracker.track(frame)
-        elapsed = time.perf_counter() - start
-        enhancer_s[index] += timed.seconds
-        tracker_s[index] = elapsed - timed.seconds
-        boxes[index] = box
-        previous = tuple(float(v) for v in box)
+        shared, shared_seconds = None, 0.0
+        if "frame" in modes:
+            start = time.perf_counter()
+            shared = plugins[0][1](frame)
+            shared_seconds = time.perf_counter() - start
+        for k, ((tracker, enhancer, mode), t, spec) in enumerate(zip(plugins, timed, specs)):
+            start = time.perf_counter()
+            if mode == "frame":
+                view = shared
+            elif mode == "roi":
+                x0, y0, x1, y1 = roi_window(previous[k], frame.shape, spec.roi_scale)
+                view = frame.copy()  # the sequence's frame stays untouched
+                view[y0:y1, x0:x1] = enhancer(np.ascontiguousarray(frame[y0:y1, x0:x1]))
+            else:
+                view = frame
+            enhancer_seconds = time.perf_counter() - start + (shared_seconds if mode == "frame" else 0.0)
+            t.seconds = 0.0
+            start = time.perf_counter()
+            if index == 0:
+                tracker.init(view, init_box)
+                box = init_box
+            else:
+                box = tracker.track(view)
+            elapsed = time.perf_counter() - start
+            results[k].enhancer_seconds[index] = enhancer_seconds + t.seconds
+            results[k].tracker_seconds[index] = elapsed - t.seconds
+            results[k].boxes[index] = box
+            previous[k] = tuple(float(v) for v in box)
         if on_frame is not None:
             on_frame()
-    return SequenceResult(boxes, enhancer_s, tracker_s)
+    return results
+
+
+def _params_key(spec: RunSpec) -> str:
+    return json.dumps(spec.enhancer_params, sort_keys=True, default=str)
+
+
+def group_specs(specs: list[RunSpec], modes: list[str]) -> list[list[RunSpec]]:
+    """Frame-mode runs of the same enhancer and parameters share a pass; every other run goes alone."""
+    groups: dict = {}
+    for i, (spec, mode) in enumerate(zip(specs, modes)):
+        key = ("frame", spec.enhancer, _params_key(spec)) if mode == "frame" else ("alone", i)
+        groups.setdefault(key, []).append(spec)
+    return list(groups.values())
 
 
 # -- files -------------------------------------------------------------------------------------------
@@ -194,11 +227,11 @@ def _remove_stale_temporaries(folder: Path) -> None:
         tmp.unlink(missing_ok=True)
 
 
-def _job(spec: RunSpec, sequence: Sequence) -> tuple[str, SequenceResult]:
+def _job(specs: list[RunSpec], sequence: Sequence) -> tuple[str, list[SequenceResult]]:
     import cv2
 
     cv2.setNumThreads(1)  # one sequence per process: threads would only fight over the cores
-    return sequence.name, track_sequence(spec, sequence)
+    return sequence.name, track_sequence_group(specs, sequence)
 
 
 def check_spec(spec: RunSpec) -> str:
@@ -214,42 +247,52 @@ def run(dataset: Dataset, specs: list[RunSpec], results: Path, workers: int = 1,
     names = [s.run_name for s in specs]
     if len(set(names)) != len(names):
         raise ToolkitError(f"two runs would write to the same folder: {names}")
-    folders = {}
     modes = [check_spec(spec) for spec in specs]
     dataset.prepare(workers=workers, progress=progress)
-    for spec, mode in zip(specs, modes):
-        folder = run_dir(results, dataset, spec)
-        folder.mkdir(parents=True, exist_ok=True)
-        _remove_stale_temporaries(folder)
-        write_run_metadata(folder, dataset, spec, mode)
-        todo = [s for s in dataset if force or not is_finished(folder, s)]
-        total = sum(len(s) for s in todo)
-        skipped = len(dataset) - len(todo)
-        desc = spec.run_name + (f" ({skipped} done)" if skipped else "")
+    mode_of = {spec.run_name: mode for spec, mode in zip(specs, modes)}
+    folders = {}
+    for group in group_specs(specs, modes):
+        for spec in group:
+            folder = run_dir(results, dataset, spec)
+            folder.mkdir(parents=True, exist_ok=True)
+            _remove_stale_temporaries(folder)
+            write_run_metadata(folder, dataset, spec, mode_of[spec.run_name])
+            folders[spec.run_name] = folder
+        todo = []
+        for sequence in dataset:
+            pending = [spec for spec in group if force or not is_finished(folders[spec.run_name], sequence)]
+            if pending:
+                todo.append((sequence, pending))
+        total = sum(len(seq) * len(pending) for seq, pending in todo)
+        done = sum(len(group) for _ in dataset) - sum(len(pending) for _, pending in todo)
+        desc = " + ".join(s.run_name for s in group) + (f" ({done} done)" if done else "")
         with tqdm(total=total, desc=desc, unit="frame", disable=None if progress else True, leave=True) as bar:
             if workers <= 1:
-                for sequence in todo:
-                    write_result(folder, sequence, track_sequence(spec, sequence, on_frame=lambda: bar.update(1)))
+                for sequence, pending in todo:
+                    outputs = track_sequence_group(pending, sequence, on_frame=lambda k=len(pending): bar.update(k))
+                    for spec, result in zip(pending, outputs):
+                        write_result(folders[spec.run_name], sequence, result)
             else:
-                _run_parallel(spec, todo, folder, workers, bar)
-        folders[spec.run_name] = folder
+                _run_parallel(todo, folders, workers, bar)
     return folders
 
 
-def _run_parallel(spec: RunSpec, todo: list[Sequence], folder: Path, workers: int, bar) -> None:
-    by_name = {s.name: s for s in todo}
+def _run_parallel(todo: list, folders: dict[str, Path], workers: int, bar) -> None:
+    by_name = {sequence.name: (sequence, pending) for sequence, pending in todo}
     # spawn, not fork: torch and OpenCV thread pools do not survive a fork reliably
     context = multiprocessing.get_context("spawn")
     with ProcessPoolExecutor(max_workers=min(workers, len(todo) or 1), mp_context=context) as pool:
-        pending = {pool.submit(_job, spec, s) for s in todo}
+        pending_jobs = {pool.submit(_job, specs, sequence) for sequence, specs in todo}
         try:
-            while pending:
-                done, pending = wait(pending, return_when=FIRST_COMPLETED)
+            while pending_jobs:
+                done, pending_jobs = wait(pending_jobs, return_when=FIRST_COMPLETED)
                 for future in done:
-                    name, result = future.result()
-                    write_result(folder, by_name[name], result)
-                    bar.update(len(by_name[name]))
+                    name, outputs = future.result()
+                    sequence, specs = by_name[name]
+                    for spec, result in zip(specs, outputs):
+                        write_result(folders[spec.run_name], sequence, result)
+                    bar.update(len(sequence) * len(specs))
         except BaseException:
-            for future in pending:
+            for future in pending_jobs:
                 future.cancel()
             raise

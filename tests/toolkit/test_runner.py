@@ -112,3 +112,30 @@ def test_unreadable_frame_is_named(capsys, tmp_path):
     err = capsys.readouterr().err
     assert "0002.jpg" in err and "cannot read image" in err
     assert not (tmp_path / "r" / "uavdark135" / "kcf_identity" / "seq1.txt").exists()
+
+
+def test_frame_mode_runs_of_one_enhancer_share_a_pass(rendered, tmp_path):
+    from enhancers.base import Enhancer
+    from toolkit.registry import ENHANCERS, register_enhancer
+
+    calls = []
+
+    @register_enhancer("test_counting_gamma")
+    class CountingGamma(Enhancer):
+        def enhance(self, bgr):
+            calls.append(1)
+            return cv2.LUT(bgr, (np.linspace(0, 1, 256) ** 0.5 * 255).astype(np.uint8))
+
+    try:
+        specs = [RunSpec(t, "test_counting_gamma", mode="frame") for t in ("csrt", "kcf")]
+        together = run(rendered, specs, tmp_path / "together", progress=False)
+        assert len(calls) == rendered.num_frames  # once per frame, not once per tracker
+        alone = {s.run_name: run(rendered, [s], tmp_path / "alone", progress=False)[s.run_name] for s in specs}
+        for spec in specs:
+            for seq in rendered:
+                name = f"{seq.name}.txt"
+                assert (together[spec.run_name] / name).read_bytes() == (alone[spec.run_name] / name).read_bytes()
+                times = np.loadtxt(together[spec.run_name] / f"{seq.name}_time.txt", delimiter=",")
+                assert (times[:, 0] > 0).all()  # each run is charged the whole enhancement
+    finally:
+        ENHANCERS.unregister("test_counting_gamma")
