@@ -338,6 +338,35 @@ def _coarsen(mass, east, south):
     return mc, ec, sc
 
 
+@nb.njit(cache=True, fastmath=True)
+def _residual_restrict(x, b, mass, east, south, rc):
+    """rc ← Pᵀ(b − A x) (2×2 sums of the residual) in one pass, without storing the fine residual."""
+    h, w = x.shape
+    rc[:] = 0.0
+    t = np.empty(w, x.dtype)
+    for i in range(h):
+        if w == 1:
+            t[0] = b[i, 0] - mass[i, 0] * x[i, 0]
+        else:
+            t[0] = b[i, 0] - mass[i, 0] * x[i, 0] - east[i, 0] * (x[i, 0] - x[i, 1])
+            for j in range(1, w - 1):
+                xc = x[i, j]
+                t[j] = (b[i, j] - mass[i, j] * xc - east[i, j] * (xc - x[i, j + 1])
+                        - east[i, j - 1] * (xc - x[i, j - 1]))
+            t[w - 1] = b[i, w - 1] - mass[i, w - 1] * x[i, w - 1] - east[i, w - 2] * (x[i, w - 1] - x[i, w - 2])
+        if i + 1 < h:
+            for j in range(w):
+                t[j] -= south[i, j] * (x[i, j] - x[i + 1, j])
+        if i > 0:
+            for j in range(w):
+                t[j] -= south[i - 1, j] * (x[i, j] - x[i - 1, j])
+        ic = i >> 1
+        for jc in range(w >> 1):
+            rc[ic, jc] += t[2 * jc] + t[2 * jc + 1]
+        if w & 1:
+            rc[ic, w >> 1] += t[w - 1]
+
+
 @nb.njit(cache=True)
 def _restrict(r, rc):
     rc[:] = 0.0
@@ -580,9 +609,8 @@ def _kcycle(ms, es, ss, ri, rc, ci, cc, chol, wr, wb, wx, wc1, wv1, wr2, wc2, wv
                 return
             x[:] = 0.0
             _smooth(x, b, es[lev], ss[lev], ri[lev], rc[lev], ci[lev], cc[lev], False)
-            _residual(x, b, ms[lev], es[lev], ss[lev], wr[lev])
             k = lev + 1
-            _restrict(wr[lev], wb[k])
+            _residual_restrict(x, b, ms[lev], es[lev], ss[lev], wb[k])
             if k == last:
                 _dense_solve(chol, wb[k], wx[k], tmp)
             else:
