@@ -474,7 +474,7 @@ def _row_lines(x, b, east, south, inv, c, first):
 
 
 @nb.njit(cache=True)
-def _column_lines(x, b, east, south, inv, c, first):
+def _column_lines_strided(x, b, east, south, inv, c, first):
     """Zebra Gauss–Seidel on columns of one parity, all swept together row by row so that memory
     access stays row-major (columns of one parity do not couple)."""
     h, w = x.shape
@@ -491,6 +491,49 @@ def _column_lines(x, b, east, south, inv, c, first):
     for i in range(h - 2, -1, -1):
         for j in range(first, w, 2):
             x[i, j] += c[i, j] * x[i + 1, j]
+
+
+@nb.njit(cache=True, fastmath=True)
+def _column_lines_masked(x, b, east, south, inv, c, first, t):
+    """The same sweep computed for every column along memory (vectorised) and kept for this parity's
+    columns only: twice the arithmetic, no strided access. Faster while a level fits in cache."""
+    h, w = x.shape
+    for i in range(h):
+        # every column's elimination step from the current x (contiguous, vectorised), then only
+        # this parity's columns kept: their neighbours (other parity) are not touched in this pass
+        if w == 1:
+            t[0] = b[i, 0]
+        else:
+            t[0] = b[i, 0] + east[i, 0] * x[i, 1]
+            for j in range(1, w - 1):
+                t[j] = b[i, j] + east[i, j - 1] * x[i, j - 1] + east[i, j] * x[i, j + 1]
+            t[w - 1] = b[i, w - 1] + east[i, w - 2] * x[i, w - 2]
+        if i > 0:
+            for j in range(w):
+                t[j] = (t[j] + south[i - 1, j] * x[i - 1, j]) * inv[i, j]
+        else:
+            for j in range(w):
+                t[j] = t[j] * inv[i, j]
+        for j in range(first, w, 2):
+            x[i, j] = t[j]
+    for i in range(h - 2, -1, -1):
+        for j in range(w):
+            t[j] = x[i, j] + c[i, j] * x[i + 1, j]
+        for j in range(first, w, 2):
+            x[i, j] = t[j]
+
+
+# levels up to this size (in cache) sweep columns masked and vectorised, larger ones strided
+COLUMN_MASKED_MAX = 200000
+
+
+@nb.njit(cache=True)
+def _column_lines(x, b, east, south, inv, c, first):
+    """Zebra Gauss–Seidel on the columns of one parity (they do not couple)."""
+    if x.size <= COLUMN_MASKED_MAX:
+        _column_lines_masked(x, b, east, south, inv, c, first, np.empty(x.shape[1], x.dtype))
+    else:
+        _column_lines_strided(x, b, east, south, inv, c, first)
 
 
 @nb.njit(cache=True, fastmath=True)
