@@ -215,9 +215,11 @@ def bench_lime(repeat: int = 5) -> int:
         worst = max(worst, err)
         t_fast = _time(refine(lime_solver.solve_multigrid, t_hat), repeat)
         t_frame = _time(lambda: enhancer(bgr), repeat)
-        ratio = f"   {t_loop / t_fast:5.1f}x faster than the loop port" if label == "255×255" else ""
+        ratio = (f"   {t_loop / t_fast:5.1f}x faster than the loop port, {t_direct / t_fast:4.1f}x than the "
+                 f"reference" if label == "255×255" else "")
         print(f"    {label:<14} refine {t_fast * 1000:7.1f} ms   frame {t_frame * 1000:7.1f} ms   "
-              f"{info['iterations']:2d} iterations   rel. error {err:.1e}{ratio}")
+              f"{info['iterations']:2d} iterations   rel. error {err:.1e} (guaranteed ≤ {info['residual']:.1e})"
+              f"{ratio}")
     print("  relative error on every LIME image (long side 512) and night crops:")
     cases = {p.stem: cv2.imread(str(p)) for p in sorted(lime_dir.glob("*.png"), key=lambda p: int(p.stem))}
     cases = {k: cv2.resize(v, None, fx=512 / max(v.shape[:2]), fy=512 / max(v.shape[:2]),

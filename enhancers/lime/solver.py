@@ -420,7 +420,7 @@ def _column_factors(d, south):
     return col_inv, col_c
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, fastmath=True)
 def _row_line(x, b, east, south, inv, c, i):
     h, w = x.shape
     prev = 0.0
@@ -437,7 +437,7 @@ def _row_line(x, b, east, south, inv, c, i):
     for j in range(w - 2, -1, -1):
         x[i, j] += c[i, j] * x[i, j + 1]
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, fastmath=True)
 def _row_lines(x, b, east, south, inv, c, first):
     """Gauss–Seidel on whole rows of one parity (zebra): each row is a tridiagonal solve. Rows of one
     parity only read rows of the other, so they are solved in place, in any order; interior ones four
@@ -473,7 +473,7 @@ def _row_lines(x, b, east, south, inv, c, first):
         i += 8
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, fastmath=True)
 def _column_lines_strided(x, b, east, south, inv, c, first):
     """Zebra Gauss–Seidel on columns of one parity, all swept together row by row so that memory
     access stays row-major (columns of one parity do not couple)."""
