@@ -38,6 +38,8 @@ other coarsest sizes / K-cycle thresholds (no gain), a masked contiguous column 
 
 from __future__ import annotations
 
+import threading
+
 import cv2
 import numba as nb
 from numba.typed import List
@@ -608,8 +610,21 @@ def _hierarchy(mass, east, south, coarsest):
             break
         mass, east, south = _coarsen(mass, east, south)
     chol = _dense_cholesky(mass.astype(np.float64), east.astype(np.float64), south.astype(np.float64))
-    work = tuple(List([np.empty_like(m) for m in ms]) for _ in range(8))
-    return (ms, es, ss, ri, rc, ci, cc, chol) + work
+    return (ms, es, ss, ri, rc, ci, cc, chol) + _work_lists(tuple(m.shape for m in ms))
+
+
+_workspace = threading.local()
+
+
+def _work_lists(shapes: tuple) -> tuple:
+    """The K-cycle's scratch arrays (7 per level, contents never reused between calls), kept per thread
+    for the last hierarchy shape: consecutive frames of a video reuse them instead of allocating and
+    page-faulting ~30 MB at 960×540 each time."""
+    cached = getattr(_workspace, "lists", None)
+    if cached is None or cached[0] != shapes:
+        cached = (shapes, tuple(List([np.empty(shape, np.float32) for shape in shapes]) for _ in range(7)))
+        _workspace.lists = cached
+    return cached[1]
 
 
 @nb.njit(cache=True)
@@ -629,7 +644,7 @@ def _smooth(x, b, east, south, ri, rc, ci, cc, post):
 
 
 @nb.njit(cache=True)
-def _kcycle(ms, es, ss, ri, rc, ci, cc, chol, wr, wb, wx, wc1, wv1, wr2, wc2, wv2, tmp, ktol, which, f1s, rho1s):
+def _kcycle(ms, es, ss, ri, rc, ci, cc, chol, wb, wx, wc1, wv1, wr2, wc2, wv2, tmp, ktol, which, f1s, rho1s):
     """wx[0] ← M⁻¹ wb[0], one K-cycle (Notay): on each level, pre-smoothing, the residual restricted
     to the next level, there two flexible-CG steps each preconditioned by the next level's cycle (the
     second skipped when the first reduced the residual below ktol), prolongation, post-smoothing.
@@ -721,6 +736,23 @@ def _column_solve(inv, c, south, b, x):
             x[i, j] += c[i, j] * x[i + 1, j]
 
 
+@nb.njit(cache=True, fastmath=True)
+def _column_solve2(inv, c, south, b1, b2, x1, x2):
+    """:func:`_column_solve` for two right-hand sides in one sweep (the factors are read once)."""
+    h, w = b1.shape
+    for j in range(w):
+        x1[0, j] = b1[0, j] * inv[0, j]
+        x2[0, j] = b2[0, j] * inv[0, j]
+    for i in range(1, h):
+        for j in range(w):
+            x1[i, j] = (b1[i, j] + south[i - 1, j] * x1[i - 1, j]) * inv[i, j]
+            x2[i, j] = (b2[i, j] + south[i - 1, j] * x2[i - 1, j]) * inv[i, j]
+    for i in range(h - 2, -1, -1):
+        for j in range(w):
+            x1[i, j] += c[i, j] * x1[i + 1, j]
+            x2[i, j] += c[i, j] * x2[i + 1, j]
+
+
 @nb.njit(cache=True)
 def _horizontal_apply(x, east, y):
     """y = α L_h x (the horizontal edges' Laplacian)."""
@@ -742,8 +774,7 @@ def _energy_bound(r, z, east, south, hinv, hc, w1, w2, w3):
     vertical ones (one tridiagonal solve per column, H = I + αL_v) gives, for every s,
     rᵀA⁻¹r ≤ ρᵀH⁻¹ρ + s² zᵀ(αL_h)z with ρ = r − s·αL_h z; s is chosen to minimise it. Exact at δ = e."""
     _horizontal_apply(z, east, w1)  # αL_h z
-    _column_solve(hinv, hc, south, r, w2)  # H⁻¹ r
-    _column_solve(hinv, hc, south, w1, w3)  # H⁻¹ αL_h z
+    _column_solve2(hinv, hc, south, r, w1, w2, w3)  # H⁻¹ r, H⁻¹ αL_h z
     zlz = _dot(z, w1)
     num = _dot(w1, w2)
     den = _dot(w1, w3) + zlz
@@ -793,7 +824,7 @@ def _axpy_into(p, z, beta):
 
 
 @nb.njit(cache=True)
-def _precond(r, z, ms, es, ss, ri, rc, ci, cc, chol, wr, wb, wx, wc1, wv1, wr2, wc2, wv2, tmp, ktol):
+def _precond(r, z, ms, es, ss, ri, rc, ci, cc, chol, wb, wx, wc1, wv1, wr2, wc2, wv2, tmp, ktol):
     """z ← one K-cycle applied to r (float64 in and out, float32 inside)."""
     h, w = r.shape
     b32, z32 = wb[0], wx[0]
@@ -811,7 +842,7 @@ def _precond(r, z, ms, es, ss, ri, rc, ci, cc, chol, wr, wb, wx, wc1, wv1, wr2, 
         for j in range(w):
             b32[i, j] = r[i, j] * inv
     n = len(ms)
-    _kcycle(ms, es, ss, ri, rc, ci, cc, chol, wr, wb, wx, wc1, wv1, wr2, wc2, wv2, tmp, ktol,
+    _kcycle(ms, es, ss, ri, rc, ci, cc, chol, wb, wx, wc1, wv1, wr2, wc2, wv2, tmp, ktol,
             np.zeros(n, np.int64), np.zeros(n), np.zeros(n))
     for i in range(h):
         for j in range(w):
@@ -819,7 +850,7 @@ def _precond(r, z, ms, es, ss, ri, rc, ci, cc, chol, wr, wb, wx, wc1, wv1, wr2, 
 
 
 @nb.njit(cache=True)
-def _fcg(b, east, south, tol, max_iter, ktol, ms, es, ss, ri, rc, ci, cc, chol, wr, wb, wx, wc1, wv1, wr2,
+def _fcg(b, east, south, tol, max_iter, ktol, ms, es, ss, ri, rc, ci, cc, chol, wb, wx, wc1, wv1, wr2,
          wc2, wv2):
     """Flexible CG from x = b, preconditioned by one K-cycle of the float32 hierarchy per step, until
     a guaranteed bound on ‖x − x_ref‖ is ≤ tol/(1 + tol)·‖x‖ (see :func:`solve_multigrid`)."""
@@ -840,7 +871,7 @@ def _fcg(b, east, south, tol, max_iter, ktol, ms, es, ss, ri, rc, ci, cc, chol, 
             x[i, j] = c * b[i, j]
             r[i, j] = b[i, j] - c * r[i, j]
     z = np.empty((h, w))
-    _precond(r, z, ms, es, ss, ri, rc, ci, cc, chol, wr, wb, wx, wc1, wv1, wr2, wc2, wv2, tmp, ktol)
+    _precond(r, z, ms, es, ss, ri, rc, ci, cc, chol, wb, wx, wc1, wv1, wr2, wc2, wv2, tmp, ktol)
     p = z.copy()
     q = np.empty((h, w))
     rz = _dot(r, z)
@@ -859,7 +890,7 @@ def _fcg(b, east, south, tol, max_iter, ktol, ms, es, ss, ri, rc, ci, cc, chol, 
         if rr <= limit * limit * xx:
             bound = np.sqrt(rr / max(xx, 1e-300))
             break
-        _precond(r, z, ms, es, ss, ri, rc, ci, cc, chol, wr, wb, wx, wc1, wv1, wr2, wc2, wv2, tmp, ktol)
+        _precond(r, z, ms, es, ss, ri, rc, ci, cc, chol, wb, wx, wc1, wv1, wr2, wc2, wv2, tmp, ktol)
         rel = np.sqrt(rr / max(xx, 1e-300))
         if rel <= 1.5 * ratio * limit:
             # ‖e‖ ≤ ‖e‖_A = √(rᵀA⁻¹r): the complementary-energy bound, 30–60× tighter than ‖r‖;
