@@ -789,9 +789,9 @@ def _energy_bound(r, z, east, south, hinv, hc, w1, w2, w3):
 
 @nb.njit(cache=True, fastmath=True)
 def _cg_update(x, r, p, q, step):
-    """x += step·p, r −= step·q; returns (‖r‖², ‖x‖²)."""
+    """x += step·p, r −= step·q; returns (‖r‖², ‖x‖², max |r|)."""
     h, w = x.shape
-    rr, xx = 0.0, 0.0
+    rr, xx, rmax = 0.0, 0.0, 0.0
     for i in range(h):
         for j in range(w):
             xv = x[i, j] + step * p[i, j]
@@ -800,18 +800,8 @@ def _cg_update(x, r, p, q, step):
             r[i, j] = rv
             rr += rv * rv
             xx += xv * xv
-    return rr, xx
-
-
-@nb.njit(cache=True, fastmath=True)
-def _dot2(r, z, q):
-    h, w = r.shape
-    a, b = 0.0, 0.0
-    for i in range(h):
-        for j in range(w):
-            a += r[i, j] * z[i, j]
-            b += z[i, j] * q[i, j]
-    return a, b
+            rmax = max(rmax, abs(rv))
+    return rr, xx, rmax
 
 
 @nb.njit(cache=True)
@@ -823,20 +813,17 @@ def _axpy_into(p, z, beta):
             p[i, j] = z[i, j] + beta * p[i, j]
 
 
-@nb.njit(cache=True)
-def _precond(r, z, ms, es, ss, ri, rc, ci, cc, chol, wb, wx, wc1, wv1, wr2, wc2, wv2, tmp, ktol):
-    """z ← one K-cycle applied to r (float64 in and out, float32 inside)."""
+@nb.njit(cache=True, fastmath=True)
+def _precond(r, scale, q, z, ms, es, ss, ri, rc, ci, cc, chol, wb, wx, wc1, wv1, wr2, wc2, wv2, tmp, ktol):
+    """z ← one K-cycle applied to r (float64 in and out, float32 inside); returns (r·z, z·q).
+
+    r is scaled by 1/scale (scale = max |r|) first, so that float32 neither underflows nor overflows
+    (the cycle is homogeneous: M⁻¹(s r) = s M⁻¹r)."""
     h, w = r.shape
     b32, z32 = wb[0], wx[0]
-    # scaled to a unit maximum first, so that float32 neither underflows nor overflows (the cycle is
-    # homogeneous: M⁻¹(s r) = s M⁻¹r)
-    scale = 0.0
-    for i in range(h):
-        for j in range(w):
-            scale = max(scale, abs(r[i, j]))
     if scale == 0.0:
         z[:] = 0.0
-        return
+        return 0.0, 0.0
     inv = 1.0 / scale
     for i in range(h):
         for j in range(w):
@@ -844,9 +831,31 @@ def _precond(r, z, ms, es, ss, ri, rc, ci, cc, chol, wb, wx, wc1, wv1, wr2, wc2,
     n = len(ms)
     _kcycle(ms, es, ss, ri, rc, ci, cc, chol, wb, wx, wc1, wv1, wr2, wc2, wv2, tmp, ktol,
             np.zeros(n, np.int64), np.zeros(n), np.zeros(n))
+    rz, zq = 0.0, 0.0
     for i in range(h):
         for j in range(w):
-            z[i, j] = z32[i, j] * scale
+            v = z32[i, j] * scale
+            z[i, j] = v
+            rz += r[i, j] * v
+            zq += v * q[i, j]
+    return rz, zq
+
+
+@nb.njit(cache=True, fastmath=True)
+def _max_abs(a):
+    m = 0.0
+    h, w = a.shape
+    for i in range(h):
+        for j in range(w):
+            m = max(m, abs(a[i, j]))
+    return m
+
+
+@nb.njit(cache=True, fastmath=True)
+def _apply_unit_dot(p, east, south, q):
+    """q = A p (unit mass); returns p·q."""
+    _apply_unit(p, east, south, q)
+    return _dot(p, q)
 
 
 @nb.njit(cache=True)
@@ -871,10 +880,10 @@ def _fcg(b, east, south, tol, max_iter, ktol, ms, es, ss, ri, rc, ci, cc, chol, 
             x[i, j] = c * b[i, j]
             r[i, j] = b[i, j] - c * r[i, j]
     z = np.empty((h, w))
-    _precond(r, z, ms, es, ss, ri, rc, ci, cc, chol, wb, wx, wc1, wv1, wr2, wc2, wv2, tmp, ktol)
+    rz, _ = _precond(r, _max_abs(r), r, z, ms, es, ss, ri, rc, ci, cc, chol, wb, wx, wc1, wv1, wr2, wc2, wv2,
+                     tmp, ktol)
     p = z.copy()
     q = np.empty((h, w))
-    rz = _dot(r, z)
     limit = tol / (1.0 + tol)
     it, bound, ratio = 0, np.inf, 60.0
     xx = _dot(x, x)
@@ -883,14 +892,14 @@ def _fcg(b, east, south, tol, max_iter, ktol, ms, es, ss, ri, rc, ci, cc, chol, 
         bound = np.sqrt(rr / max(xx, 1e-300))  # ‖e‖ ≤ ‖r‖ since λ_min(A) = 1
         if bound <= limit:
             break
-        _apply_unit(p, east, south, q)
-        step = rz / _dot(p, q)
-        rr, xx = _cg_update(x, r, p, q, step)
+        step = rz / _apply_unit_dot(p, east, south, q)
+        rr, xx, rmax = _cg_update(x, r, p, q, step)
         it += 1
         if rr <= limit * limit * xx:
             bound = np.sqrt(rr / max(xx, 1e-300))
             break
-        _precond(r, z, ms, es, ss, ri, rc, ci, cc, chol, wb, wx, wc1, wv1, wr2, wc2, wv2, tmp, ktol)
+        rz_new, zq = _precond(r, rmax, q, z, ms, es, ss, ri, rc, ci, cc, chol, wb, wx, wc1, wv1, wr2, wc2,
+                              wv2, tmp, ktol)
         rel = np.sqrt(rr / max(xx, 1e-300))
         if rel <= 1.5 * ratio * limit:
             # ‖e‖ ≤ ‖e‖_A = √(rᵀA⁻¹r): the complementary-energy bound, 30–60× tighter than ‖r‖;
@@ -909,7 +918,6 @@ def _fcg(b, east, south, tol, max_iter, ktol, ms, es, ss, ri, rc, ci, cc, chol, 
                 break
             ratio = rel / max(bound, 1e-300)
         # Polak–Ribière β (r − r_old = −step·q): CG stays correct with the K-cycle preconditioner
-        rz_new, zq = _dot2(r, z, q)
         beta = -step * zq / rz
         _axpy_into(p, z, beta)
         rz = rz_new
