@@ -87,13 +87,19 @@ def find_weights(env_var: str, ours: Path, authors: Path) -> Optional[str]:
 
 
 class LearnedEnhancer(Enhancer):
-    """A torch model with ``maps``/``apply_maps``, its weights, and the bounded map resolution."""
+    """A torch model with ``maps``/``apply_maps``, its weights, and the bounded map resolution.
+
+    ``self.model`` is the faithful network (the authors' state-dict keys, for loading and training);
+    ``enhance``/``enhance_tensor`` estimate the maps with ``self.fast``, a pruned and fused copy built
+    from it at load time (:class:`FastConvGraph`), unless ``fast=False``. The model supplies
+    ``conv_graph()``, ``map_outputs`` and ``maps_from_outputs(*outputs)``.
+    """
 
     learned = True
     model_class: type[nn.Module]
 
     def __init__(self, weights: Optional[str] = None, device: str = "cpu", map_size: Optional[int] = 320,
-                 flush_denormals: bool = True):
+                 flush_denormals: bool = True, fast: bool = True):
         super().__init__(device)
         self.weights = weights or self.default_weights()
         if self.weights is None:
@@ -102,6 +108,7 @@ class LearnedEnhancer(Enhancer):
         self.model = self.model_class()
         self.flushed_weights = load_weights(self.model, self.weights, flush_denormals)
         self.model.eval().to(device)
+        self.fast = FastConvGraph(self.model.conv_graph(), self.model.map_outputs).to(device) if fast else None
 
     @classmethod
     def default_weights(cls) -> Optional[str]:
@@ -111,6 +118,12 @@ class LearnedEnhancer(Enhancer):
     def availability(cls) -> tuple[bool, str]:
         return (True, "") if cls.default_weights() else (False, "no weights found (--enhancer-weights)")
 
+    def maps(self, x: torch.Tensor) -> tuple:
+        """The model's maps for ``x``, from the fast path when there is one."""
+        if self.fast is None:
+            return self.model.maps(x)
+        return self.model.maps_from_outputs(*self.fast(x))
+
     @torch.inference_mode()
     def enhance_tensor(self, rgb: torch.Tensor) -> torch.Tensor:
         x = rgb.to(self.device, torch.float32)
@@ -119,12 +132,155 @@ class LearnedEnhancer(Enhancer):
         if scale < 1.0:
             small = F.interpolate(x, scale_factor=scale, mode="bilinear", align_corners=False, antialias=True)
             maps = [F.interpolate(m, size=(height, width), mode="bilinear", align_corners=False)
-                    for m in self.model.maps(small)]
+                    for m in self.maps(small)]
         else:
-            maps = self.model.maps(x)
+            maps = self.maps(x)
         return self.model.apply_maps(x, *maps).clamp_(0, 1).to(rgb.device, rgb.dtype)
 
     def enhance(self, bgr: np.ndarray) -> np.ndarray:
         out = self.enhance_tensor(to_network_input(bgr))[0]
         rgb = (out * 255.0).round_().to(torch.uint8).permute(1, 2, 0).cpu().numpy()
         return np.ascontiguousarray(rgb[:, :, ::-1])
+
+
+# --- inference-only fast path --------------------------------------------------------------------
+
+DEAD_WEIGHT = 1e-20  # a filter whose every |w| is below this contributes < 1e-20 · |input|: pruned
+
+
+def _mkldnn_conv_available() -> bool:
+    try:
+        return torch.backends.mkldnn.is_available() and hasattr(torch.ops.mkldnn, "_convolution_pointwise")
+    except Exception:
+        return False
+
+
+class FastConvGraph(nn.Module):
+    """Inference-only copy of a 3×3 conv network's map estimator: dead channels pruned, layers fused.
+
+    ``graph`` is a list of ``(name, conv, inputs, act)`` in evaluation order: ``conv`` is applied to
+    the channel concatenation of ``inputs`` (``"x"`` is the network input), then ``act`` (``"relu"``,
+    ``"tanh"`` or ``None``). ``outputs`` name the nodes whose (unpruned) results ``forward`` returns,
+    in order, as contiguous NCHW tensors.
+
+    Pruning, done once here from the loaded (flushed) weights; the faithful module is not touched:
+
+    * an output channel of a ReLU layer whose filter is dead (every |w| < 1e-20) and whose relu(bias)
+      is 0 is 0 everywhere up to 1e-20·|input| — removed, with its columns in every consumer;
+    * a channel no consumer reads with a weight ≥ 1e-20 is removed (iterated to a fixed point);
+    * a dead filter with relu(bias) > 0 gives a constant map, and a constant map seen through zero
+      padding is not constant at the border pixels of the next 3×3 conv, so folding it into the next
+      biases would be wrong there: such channels are kept (``constant_kept`` counts them; 0 for both
+      released checkpoints, whose dead filters all have bias ≤ 0 once denormals are flushed).
+
+    Execution on CPU with oneDNN: channels-last activations, ReLU fused into the convolution, and no
+    concatenation: conv([a, b]) = conv_b(b) + conv_a(a) with the sum and the ReLU done by oneDNN's
+    post-ops (the concatenations cost ~15 % of the plain forward). Consecutive nodes with the same
+    inputs and activation (DarkLighter's two heads) run as one convolution. Elsewhere (no oneDNN, or
+    CUDA) the pruned layers run as ordinary ``F.conv2d`` on concatenations. Outputs differ from the
+    faithful module only by float32 summation order (~1e-7).
+    """
+
+    def __init__(self, graph: list, outputs: list[str]):
+        super().__init__()
+        self.outputs = list(outputs)
+        convs = {name: (conv.weight.detach().float(), conv.bias.detach().float()) for name, conv, _, _ in graph}
+        inputs = {name: list(ins) for name, _, ins, _ in graph}
+        acts = {name: act for name, _, _, act in graph}
+        width = {"x": graph[0][1].in_channels, **{name: w.shape[0] for name, (w, _) in convs.items()}}
+        live = {name: torch.ones(n, dtype=torch.bool) for name, n in width.items()}
+
+        def columns(node: str, src: str) -> slice:
+            start = 0
+            for i in inputs[node]:
+                if i == src:
+                    return slice(start, start + width[i])
+                start += width[i]
+            raise KeyError(src)
+
+        self.constant_kept = 0
+        for name, (w, b) in convs.items():
+            if name in self.outputs or acts[name] != "relu":
+                continue
+            dead = w.abs().amax((1, 2, 3)) < DEAD_WEIGHT
+            live[name] &= ~(dead & (b <= 0))
+            self.constant_kept += int((dead & (b > 0)).sum())
+        changed = True
+        while changed:  # drop channels that no live output of any consumer reads
+            changed = False
+            for src in convs:
+                if src in self.outputs:
+                    continue
+                read = torch.zeros(width[src], dtype=torch.bool)
+                for node, (w, _) in convs.items():
+                    if src in inputs[node]:
+                        read |= w[live[node]][:, columns(node, src)].abs().amax((0, 2, 3)) >= DEAD_WEIGHT
+                if not torch.equal(live[src] & read, live[src]):
+                    live[src] &= read
+                    changed = True
+        self.live = {name: int(mask.sum()) for name, mask in live.items()}
+        self.widths = width
+        self.macs_per_pixel = sum(9 * self.live[n] * sum(self.live[i] for i in inputs[n]) for n in convs)
+        self.full_macs_per_pixel = sum(w.numel() for w, _ in convs.values())
+
+        # Pruned weights, split per input; heads with equal inputs and activation merged.
+        self.steps: list = []  # (output names, widths, inputs, [weight per input], bias, act)
+        for name, (w, b) in convs.items():
+            rows = live[name].nonzero().flatten()
+            parts = [w[rows][:, columns(name, i)][:, live[i].nonzero().flatten()] for i in inputs[name]]
+            prev = self.steps[-1] if self.steps else None
+            if prev is not None and prev[2] == inputs[name] and prev[5] == acts[name] and name in self.outputs \
+                    and all(n in self.outputs for n in prev[0]):
+                prev[0].append(name)
+                prev[1].append(len(rows))
+                prev[3][:] = [torch.cat([p, q]) for p, q in zip(prev[3], parts)]
+                prev[4].data = torch.cat([prev[4], b[rows]])
+                continue
+            self.steps.append(([name], [len(rows)], inputs[name], parts, b[rows].clone(), acts[name]))
+        self.oneDNN = _mkldnn_conv_available()
+        layout = torch.channels_last if self.oneDNN else torch.contiguous_format
+        for k, (_, _, _, parts, bias, _) in enumerate(self.steps):
+            for j, p in enumerate(parts):
+                self.register_buffer(f"w{k}_{j}", p.contiguous(memory_format=layout))
+            self.register_buffer(f"b{k}", bias.contiguous())
+
+    def _weights(self, k: int) -> list[torch.Tensor]:
+        return [getattr(self, f"w{k}_{j}") for j in range(len(self.steps[k][2]))]
+
+    def forward(self, x: torch.Tensor) -> list[torch.Tensor]:
+        use_onednn = self.oneDNN and x.device.type == "cpu" and x.dtype == torch.float32 \
+            and not torch.is_grad_enabled()
+        values = {"x": x.contiguous(memory_format=torch.channels_last) if use_onednn else x}
+        for k, (names, widths, ins, _, _, act) in enumerate(self.steps):
+            weights, bias = self._weights(k), getattr(self, f"b{k}")
+            if use_onednn:
+                y = self._onednn(values, ins, weights, bias, act)
+            else:
+                y = F.conv2d(torch.cat([values[i] for i in ins], 1) if len(ins) > 1 else values[ins[0]],
+                             torch.cat(weights, 1), bias, padding=1)
+                y = torch.relu(y) if act == "relu" else torch.tanh(y) if act == "tanh" else y
+            if len(names) == 1:
+                values[names[0]] = y
+            else:
+                for name, part in zip(names, torch.split(y, widths, 1)):
+                    values[name] = part
+        return [values[name].contiguous() for name in self.outputs]
+
+    @staticmethod
+    def _onednn(values: dict, ins: list, weights: list, bias: torch.Tensor, act: Optional[str]) -> torch.Tensor:
+        one, pad = [1, 1], [1, 1]
+        fused = act if act == "relu" else None  # oneDNN's binary conv takes no tanh post-op
+        if len(ins) == 1:
+            y = torch.ops.mkldnn._convolution_pointwise(values[ins[0]], weights[0], bias, pad, one, one, 1,
+                                                        fused or "none", [], "")
+        else:
+            # First input with the bias and no activation, then each further input's convolution
+            # adds the running sum as a post-op; the last one also applies the ReLU.
+            y = torch.ops.mkldnn._convolution_pointwise(values[ins[0]], weights[0], bias, pad, one, one, 1,
+                                                        "none", [], "")
+            for j in range(1, len(ins)):
+                last = j == len(ins) - 1
+                y = torch.ops.mkldnn._convolution_pointwise.binary(
+                    values[ins[j]], y, weights[j], None, pad, one, one, 1, "add", None,
+                    fused if last else None, [], "")
+        return torch.tanh(y) if act == "tanh" else y

@@ -27,6 +27,21 @@ class MENet(nn.Module):
         self.e_conv7 = nn.Conv2d(2 * width, ITERATIONS, 3, 1, 1)
         self.e_conv8 = nn.Conv2d(2 * width, ITERATIONS, 3, 1, 1)
 
+    map_outputs = ("e_conv7", "e_conv8")
+
+    def conv_graph(self) -> list:
+        """The layers as ``(name, conv, inputs, activation)`` for :class:`enhancers.learned.FastConvGraph`."""
+        return [("e_conv1", self.e_conv1, ["x"], "relu"), ("e_conv2", self.e_conv2, ["e_conv1"], "relu"),
+                ("e_conv3", self.e_conv3, ["e_conv1", "e_conv2"], "relu"),
+                ("e_conv4", self.e_conv4, ["e_conv2", "e_conv3"], "relu"),
+                ("e_conv5", self.e_conv5, ["e_conv3", "e_conv4"], "relu"),
+                ("e_conv7", self.e_conv7, ["e_conv4", "e_conv5"], "tanh"),
+                ("e_conv8", self.e_conv8, ["e_conv4", "e_conv5"], "tanh")]
+
+    @staticmethod
+    def maps_from_outputs(gain_tanh: torch.Tensor, noise: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        return 1 + gain_tanh, noise
+
     def maps(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """Gain maps E = 1 + tanh(·) and noise maps N = tanh(·), each B×8×H×W."""
         x1 = F.relu(self.e_conv1(x))

@@ -32,6 +32,20 @@ class DCENet(nn.Module):
         self.e_conv6 = nn.Conv2d(2 * width, width, 3, 1, 1)
         self.e_conv7 = nn.Conv2d(2 * width, 3 * ITERATIONS, 3, 1, 1)
 
+    map_outputs = ("e_conv7",)
+
+    def conv_graph(self) -> list:
+        """The layers as ``(name, conv, inputs, activation)`` for :class:`enhancers.learned.FastConvGraph`."""
+        return [("e_conv1", self.e_conv1, ["x"], "relu"), ("e_conv2", self.e_conv2, ["e_conv1"], "relu"),
+                ("e_conv3", self.e_conv3, ["e_conv2"], "relu"), ("e_conv4", self.e_conv4, ["e_conv3"], "relu"),
+                ("e_conv5", self.e_conv5, ["e_conv3", "e_conv4"], "relu"),
+                ("e_conv6", self.e_conv6, ["e_conv2", "e_conv5"], "relu"),
+                ("e_conv7", self.e_conv7, ["e_conv1", "e_conv6"], "tanh")]
+
+    @staticmethod
+    def maps_from_outputs(curves: torch.Tensor) -> tuple[torch.Tensor]:
+        return (curves,)
+
     def maps(self, x: torch.Tensor) -> tuple[torch.Tensor]:
         """The 24 curve maps tanh(conv7): iteration i uses channels 3i…3i+2 (R, G, B)."""
         x1 = F.relu(self.e_conv1(x))
