@@ -298,15 +298,6 @@ def _apply_dots3(c2, mass, east, south, v2, v1, r2):
 
 
 @nb.njit(cache=True)
-def _residual(x, b, mass, east, south, r):
-    _apply(x, mass, east, south, r)
-    h, w = x.shape
-    for i in range(h):
-        for j in range(w):
-            r[i, j] = b[i, j] - r[i, j]
-
-
-@nb.njit(cache=True)
 def _diagonal(mass, east, south):
     h, w = mass.shape
     d = mass.copy()
@@ -367,15 +358,6 @@ def _residual_restrict(x, b, mass, east, south, rc):
             rc[ic, jc] += t[2 * jc] + t[2 * jc + 1]
         if w & 1:
             rc[ic, w >> 1] += t[w - 1]
-
-
-@nb.njit(cache=True)
-def _restrict(r, rc):
-    rc[:] = 0.0
-    h, w = r.shape
-    for i in range(h):
-        for j in range(w):
-            rc[i >> 1, j >> 1] += r[i, j]
 
 
 @nb.njit(cache=True)
@@ -935,9 +917,12 @@ def solve_multigrid(t_hat: np.ndarray, a_h: np.ndarray, a_v: np.ndarray, alpha: 
     constant vector), so ‖e‖² ≤ eᵀAe = rᵀA⁻¹r ≤ ‖r‖² (r the residual). ‖r‖ alone is ~1000× above the
     actual error (the residual lives on the stiff, large-weight edges, which A⁻¹ shrinks); near
     convergence rᵀA⁻¹r is bounded instead by the complementary energy of an explicit splitting of r
-    into a pixel part and edge fluxes (:func:`_energy_bound`), ~30× tighter than ‖r‖ and still a
-    proof, which saves a few iterations. ``info`` receives ``iterations`` and ``residual`` (the
-    bound β/‖t‖ reached)."""
+    into a pixel part and edge fluxes (:func:`_energy_bound`), 15–45× tighter than ‖r‖ and still a
+    proof, which saves 3–4 iterations (it stays 5–10× above the actual error: that is the price of
+    the guarantee). CG starts from c·t̂ with c = t̂ᵀt̂/t̂ᵀAt̂ (exact for a constant image; the A-norm
+    error of t̂ itself is ~10× larger). ``info`` receives ``iterations`` and ``residual`` (the bound
+    β/‖t‖ reached). Single-threaded: numba ``parallel=True`` sweeps were 3–7× slower on the shared
+    2-core machine."""
     b = np.ascontiguousarray(t_hat, dtype=np.float64)
     east, south, e32, s32 = _edge_arrays_both(np.ascontiguousarray(a_h, np.float64),
                                               np.ascontiguousarray(a_v, np.float64), float(alpha))
