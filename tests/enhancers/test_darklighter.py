@@ -1,4 +1,5 @@
-"""DarkLighter: the authors' checkpoint loads strictly, reproduces their goldens, and is fast once flushed."""
+"""DarkLighter: the authors' checkpoint loads strictly, reproduces their goldens, and is fast once flushed;
+the pruned, fused inference path matches the faithful module."""
 
 from __future__ import annotations
 
@@ -8,7 +9,7 @@ import torch
 
 from enhancers.darklighter import DarkLighter
 from enhancers.darklighter.model import MENet
-from enhancers.learned import load_weights, to_network_input
+from enhancers.learned import DEAD_WEIGHT, FastConvGraph, load_weights, to_network_input
 from tests.conftest import shared_path
 from toolkit.cli import main
 from toolkit.errors import ToolkitError
@@ -101,3 +102,78 @@ def test_enhance_command_writes_lossless_pngs(tmp_path, official):
                 assert np.array_equal(written, source)  # PNG is lossless
             else:
                 assert written.mean() > source.mean()
+
+
+@pytest.fixture(scope="module")
+def enhancer(official):
+    return DarkLighter(weights=str(official))
+
+
+def test_dead_filters_are_pruned(enhancer):
+    model = enhancer.model
+    dead = [int((getattr(model, f"e_conv{i}").weight.abs().amax((1, 2, 3)) < DEAD_WEIGHT).sum()) for i in range(1, 6)]
+    assert dead == [5, 4, 3, 5, 11]
+    for i in range(1, 6):  # every dead filter has relu(bias) = 0: nothing to fold into later biases
+        conv = getattr(model, f"e_conv{i}")
+        assert (conv.bias[conv.weight.abs().amax((1, 2, 3)) < DEAD_WEIGHT] <= 0).all()
+    fast = enhancer.fast
+    assert fast.constant_kept == 0
+    # conv1 also loses channel 7, which only conv2 and conv3 read, both with weights < 1e-20
+    assert [fast.live[f"e_conv{i}"] for i in (1, 2, 3, 4, 5, 7, 8)] == [26, 26, 29, 27, 21, 8, 8]
+    assert (fast.macs_per_pixel, fast.full_macs_per_pixel) == (51_219, 74_592)
+    assert [names for names, *_ in fast.steps][-1] == ["e_conv7", "e_conv8"]  # the heads run as one conv
+
+
+def test_pruned_channels_are_exactly_zero_in_the_faithful_module(enhancer, golden):
+    model, seen = enhancer.model, {}
+    x = to_network_input(golden["case0_input_bgr"])
+    with torch.inference_mode():
+        x1 = torch.relu(model.e_conv1(x))
+        x2 = torch.relu(model.e_conv2(x1))
+    for name, y in (("e_conv1", x1), ("e_conv2", x2)):
+        dead = getattr(model, name).weight.abs().amax((1, 2, 3)) < DEAD_WEIGHT
+        seen[name] = float(y[:, dead].abs().max())
+    assert seen == {"e_conv1": 0.0, "e_conv2": 0.0}
+
+
+@pytest.mark.parametrize("onednn", [True, False])
+def test_fast_path_matches_the_plain_module(enhancer, golden, onednn):
+    fast = enhancer.fast
+    saved, fast.oneDNN = fast.oneDNN, fast.oneDNN and onednn
+    try:
+        gen = torch.Generator().manual_seed(0)
+        inputs = [torch.rand(1, 3, 37, 53, generator=gen), torch.rand(2, 3, 24, 16, generator=gen) * 0.2]
+        # the four golden cases (127² to 320×200) on oneDNN; the slower fallback on the smallest
+        inputs += [to_network_input(golden[f"case{c}_input_bgr"]) for c in (range(4) if onednn else [0])]
+        with torch.inference_mode():
+            for x in inputs:
+                for plain, quick in zip(enhancer.model.maps(x), enhancer.maps(x)):
+                    assert quick.shape == plain.shape and quick.is_contiguous()
+                    assert (quick - plain).abs().max() <= 1e-5
+    finally:
+        fast.oneDNN = saved
+
+
+@pytest.mark.parametrize("case", [0, 3])
+def test_fast_path_reproduces_the_goldens(enhancer, golden, case):
+    x = to_network_input(golden[f"case{case}_input_bgr"])
+    with torch.inference_mode():
+        out = enhancer.model.apply_maps(x, *enhancer.maps(x))
+    assert np.abs(out.numpy() - golden[f"case{case}_output"]).max() <= 1e-4
+
+
+def test_a_dead_filter_with_positive_bias_is_kept():
+    # Its constant relu(bias) map is not constant after the next conv's zero padding at the border.
+    torch.manual_seed(0)
+    model = MENet().eval()
+    with torch.no_grad():
+        model.e_conv1.weight[3] = 0
+        model.e_conv1.bias[3] = 0.5
+        model.e_conv1.weight[4] = 0
+        model.e_conv1.bias[4] = -0.5
+    fast = FastConvGraph(model.conv_graph(), model.map_outputs)
+    assert fast.constant_kept == 1 and fast.live["e_conv1"] == 31
+    x = torch.rand(1, 3, 20, 20)
+    with torch.inference_mode():
+        for plain, quick in zip(model.maps(x), model.maps_from_outputs(*fast(x))):
+            assert (quick - plain).abs().max() <= 1e-5

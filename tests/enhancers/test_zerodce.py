@@ -1,4 +1,5 @@
-"""Zero-DCE: the authors' checkpoint loads strictly and reproduces their goldens."""
+"""Zero-DCE: the authors' checkpoint loads strictly and reproduces their goldens; the pruned, fused
+inference path matches the faithful module."""
 
 from __future__ import annotations
 
@@ -6,7 +7,7 @@ import numpy as np
 import pytest
 import torch
 
-from enhancers.learned import load_weights, to_network_input
+from enhancers.learned import DEAD_WEIGHT, load_weights, to_network_input
 from enhancers.zerodce import DCENet, ZeroDCE
 from tests.conftest import shared_path
 
@@ -43,3 +44,38 @@ def test_enhancer_lights_a_night_crop(official, golden):
     out = enhancer(night)
     assert out.shape == night.shape and out.dtype == np.uint8 and out.mean() > 2 * night.mean()
     assert enhancer.num_parameters == 79_416 and enhancer.learned
+
+
+@pytest.fixture(scope="module")
+def enhancer(official):
+    return ZeroDCE(weights=str(official))
+
+
+def test_dead_filters_are_pruned(enhancer):
+    model = enhancer.model
+    dead = [int((getattr(model, f"e_conv{i}").weight.abs().amax((1, 2, 3)) < DEAD_WEIGHT).sum()) for i in range(1, 7)]
+    assert dead == [4, 3, 3, 6, 6, 4]
+    for i in range(1, 7):  # relu(bias) = 0 for every dead filter once denormals are flushed
+        conv = getattr(model, f"e_conv{i}")
+        assert (conv.bias[conv.weight.abs().amax((1, 2, 3)) < DEAD_WEIGHT] <= 0).all()
+    assert enhancer.fast.constant_kept == 0
+    assert (enhancer.fast.macs_per_pixel, enhancer.fast.full_macs_per_pixel) == (58_950, 79_200)
+
+
+@pytest.mark.parametrize("onednn", [True, False])
+def test_fast_path_matches_the_plain_module(enhancer, golden, onednn):
+    fast = enhancer.fast
+    saved, fast.oneDNN = fast.oneDNN, fast.oneDNN and onednn
+    try:
+        gen = torch.Generator().manual_seed(1)
+        inputs = [torch.rand(1, 3, 41, 29, generator=gen), torch.rand(2, 3, 24, 16, generator=gen) * 0.2]
+        # the four golden cases (127² to 320×200) on oneDNN; the slower fallback on the smallest
+        inputs += [to_network_input(golden[f"case{c}_input_bgr"]) for c in (range(4) if onednn else [0])]
+        with torch.inference_mode():
+            for x in inputs:
+                (plain,), (quick,) = enhancer.model.maps(x), enhancer.maps(x)
+                assert quick.shape == plain.shape and (quick - plain).abs().max() <= 1e-5
+                out = enhancer.model.apply_maps(x, quick)
+                assert (out - enhancer.model.apply_maps(x, plain)).abs().max() <= 1e-5
+    finally:
+        fast.oneDNN = saved
