@@ -117,47 +117,99 @@ def _median_ms(fn, repeat: int) -> float:
     return float(np.median(times)) * 1000
 
 
-def bench_enhancers(repeat: int = 5) -> int:
-    """DarkLighter: raw vs flushed checkpoint, ms per patch and per frame, share of the matmul peak."""
+def _best_ms(fn, repeat: int) -> float:
+    """Best of ``repeat`` after one warm-up call: on a shared machine the minimum is the stable figure."""
+    fn()
+    best = float("inf")
+    for _ in range(repeat):
+        start = time.perf_counter()
+        fn()
+        best = min(best, time.perf_counter() - start)
+    return best * 1000
+
+
+def _max_map_diff(a, b, image: np.ndarray) -> float:
+    """Largest |difference| between the maps of two enhancers for ``image`` at full resolution."""
+    import torch
+
+    from enhancers.learned import to_network_input
+
+    x = to_network_input(image)
+    with torch.inference_mode():
+        return max(float((p - q).abs().max()) for p, q in zip(a.maps(x), b.maps(x)))
+
+
+def bench_enhancers(repeat: int = 5, threads: tuple = (1, 2)) -> int:
+    """DarkLighter (and Zero-DCE at 287²): plain module vs the pruned, fused fast path, raw vs flushed
+    checkpoint; ms per patch (uint8 in, uint8 out) at 127², 255², 287² and per 960×540 frame with
+    bounded maps, at 1 and 2 threads, each against the fp32 matmul peak measured at that thread count
+    in this run. The share of peak counts the faithful network's 2 × 74.6 K FLOP per pixel (biases
+    excluded), so pruning shows as a higher share. Fails if the fast maps differ by more than 1e-5."""
+    import os
+
     import torch
 
     from enhancers.darklighter import DarkLighter
     from enhancers.darklighter.model import MENet
     from enhancers.learned import load_weights
+    from enhancers.zerodce import ZeroDCE
 
     flops_per_pixel = 2 * 74_592  # multiply-adds of ME-Net ×2, biases excluded
     try:
-        enhancer = DarkLighter()
+        fast, plain = DarkLighter(), DarkLighter(fast=False)
     except Exception as exc:
         print(f"darklighter: not runnable here ({exc})")
         return 1
-    print(f"darklighter weights: {enhancer.weights} ({enhancer.flushed_weights} weights |w| < 1e-30 flushed)")
-    print(f"torch {torch.__version__}, {torch.get_num_threads()} threads")
-    peak = matmul_gflops()
-    print(f"fp32 matmul peak (torch.mm 2048²): {peak:.0f} GFLOP/s")
+    saved_threads = torch.get_num_threads()
+    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
+    print(f"darklighter weights: {fast.weights} ({fast.flushed_weights} weights |w| < 1e-30 flushed)")
+    print(f"torch {torch.__version__}, oneDNN fast path: {fast.fast.oneDNN}; {os.cpu_count()} CPUs, "
+          f"load average {load:.2f}; best of {repeat}")
+    f = fast.fast
+    print(f"pruned channels kept (conv1–5, heads): {[f.live[k] for k in f.live if k != 'x']} of "
+          f"{[f.widths[k] for k in f.widths if k != 'x']}; {f.macs_per_pixel} of {f.full_macs_per_pixel} MAC "
+          f"per pixel; constant (positive-bias) dead channels kept: {f.constant_kept}")
 
     raw = MENet().eval()
-    load_weights(raw, enhancer.weights, flush_denormals=False)
+    load_weights(raw, fast.weights, flush_denormals=False)
     x = torch.rand(1, 3, 127, 127)
     with torch.inference_mode():
-        t_raw = _median_ms(lambda: raw(x), 1)
-        t_flushed = _median_ms(lambda: enhancer.model(x), repeat)
-        same = torch.equal(raw(x)[0], enhancer.model(x)[0])
-    print(f"127² raw checkpoint {t_raw:8.1f} ms   flushed {t_flushed:6.1f} ms   "
+        t_raw = _best_ms(lambda: raw(x), 1)
+        t_flushed = _best_ms(lambda: plain.model(x), repeat)
+        same = torch.equal(raw(x)[0], plain.model(x)[0])
+    print(f"127² plain module, {saved_threads} threads: raw checkpoint {t_raw:8.1f} ms   flushed {t_flushed:6.1f} ms   "
           f"ratio {t_raw / t_flushed:5.1f}x   bit-identical output: {same}")
 
     rng = np.random.default_rng(0)
-    for h, w in ((127, 127), (255, 255), (287, 287), (540, 960)):
-        image = rng.integers(0, 40, (h, w, 3), dtype=np.uint8)
-        ms = _median_ms(lambda: enhancer(image), repeat)
-        pixels = h * w if max(h, w) <= (enhancer.map_size or 10 ** 9) else None
-        share = ""
-        if pixels:
-            gflops = pixels * flops_per_pixel / (ms / 1000) / 1e9
-            share = f"  {gflops:6.0f} GFLOP/s = {gflops / peak * 100:4.0f} % of peak"
-        label = f"{w}×{h}" + ("" if pixels else f" (maps at long side {enhancer.map_size})")
-        print(f"  {label:<36} {ms:8.1f} ms{share}")
-    return 0 if same else 1
+    sizes = ((127, 127), (255, 255), (287, 287), (540, 960))
+    images = {hw: rng.integers(0, 40, (*hw, 3), dtype=np.uint8) for hw in sizes}
+    worst = max(_max_map_diff(plain, fast, images[hw]) for hw in sizes[:3])
+    for n in threads:
+        torch.set_num_threads(n)
+        peak = matmul_gflops()
+        print(f"{n} thread{'s' if n > 1 else ''}: fp32 matmul peak (torch.mm 2048²) {peak:.0f} GFLOP/s; "
+              f"load average {os.getloadavg()[0]:.2f}")
+        for h, w in sizes:
+            image = images[(h, w)]
+            t_plain = _best_ms(lambda: plain(image), repeat)
+            t_fast = _best_ms(lambda: fast(image), repeat)
+            bounded = max(h, w) > (fast.map_size or 10 ** 9)
+            label = f"{w}×{h}" + (f" (maps at long side {fast.map_size})" if bounded else "")
+            line = f"  {label:<34} plain {t_plain:7.1f} ms   fast {t_fast:7.1f} ms   {t_plain / t_fast:4.2f}x"
+            if not bounded:
+                share = [h * w * flops_per_pixel / (t / 1000) / 1e9 / peak * 100 for t in (t_plain, t_fast)]
+                line += f"   of peak: plain {share[0]:4.0f} %, fast {share[1]:4.0f} %"
+            print(line)
+    torch.set_num_threads(saved_threads)
+    print(f"  max |fast − plain| over the E/N maps at 127², 255², 287²: {worst:.1e} (limit 1e-5)")
+
+    zfast, zplain = ZeroDCE(), ZeroDCE(fast=False)
+    image = images[(287, 287)]
+    zdiff = _max_map_diff(zplain, zfast, image)
+    print(f"zerodce 287², {saved_threads} threads: plain {_best_ms(lambda: zplain(image), repeat):.1f} ms   "
+          f"fast {_best_ms(lambda: zfast(image), repeat):.1f} ms   max |fast − plain| {zdiff:.1e}; "
+          f"{zfast.fast.macs_per_pixel} of {zfast.fast.full_macs_per_pixel} MAC per pixel")
+    return 0 if same and worst <= 1e-5 and zdiff <= 1e-5 else 1
 
 
 def bench_lime(repeat: int = 5) -> int:
