@@ -131,11 +131,22 @@ class LearnedEnhancer(Enhancer):
         scale = 1.0 if not self.map_size else self.map_size / max(height, width)
         if scale < 1.0:
             small = F.interpolate(x, scale_factor=scale, mode="bilinear", align_corners=False, antialias=True)
-            maps = [F.interpolate(m, size=(height, width), mode="bilinear", align_corners=False)
-                    for m in self.maps(small)]
+            maps = self.upsample_maps(self.maps(small), (height, width))
         else:
             maps = self.maps(x)
+        if self.fast is not None and hasattr(self.model, "apply_maps_"):
+            return self.model.apply_maps_(x.clone(), *maps).clamp_(0, 1).to(rgb.device, rgb.dtype)
         return self.model.apply_maps(x, *maps).clamp_(0, 1).to(rgb.device, rgb.dtype)
+
+    def upsample_maps(self, maps: tuple, size: tuple[int, int]) -> list[torch.Tensor]:
+        """Bilinear upsampling of the maps to ``size``; on the fast path in channels-last layout
+        (~4× faster than NCHW on CPU for 8-channel maps; differs by float rounding, ~2e-7)."""
+        if self.fast is None:
+            return [F.interpolate(m, size=size, mode="bilinear", align_corners=False) for m in maps]
+        # Each map upsampled separately in channels-last: the results stay channels-last (no NCHW
+        # transposition of 16 full-size maps), which the models' in-place ``apply_maps_`` takes.
+        return [F.interpolate(m.contiguous(memory_format=torch.channels_last), size=size, mode="bilinear",
+                              align_corners=False) for m in maps]
 
     def enhance(self, bgr: np.ndarray) -> np.ndarray:
         out = self.enhance_tensor(to_network_input(bgr))[0]

@@ -9,11 +9,24 @@ map per iteration shared by R, G and B. Module and key names (``e_conv1`` … ``
 
 from __future__ import annotations
 
+import numba
 import torch
 import torch.nn.functional as F
 from torch import nn
 
 ITERATIONS = 8
+
+
+@numba.njit(cache=True, nogil=True)
+def _apply_nhwc(x, gains, noise):  # x B×C×H×W; maps B×H×W×8: S ← (S − N_i)·E_i, as apply_maps
+    for b in range(x.shape[0]):
+        for c in range(x.shape[1]):
+            for i in range(x.shape[2]):
+                for j in range(x.shape[3]):
+                    v = x[b, c, i, j]
+                    for k in range(gains.shape[3]):
+                        v = (v - noise[b, i, j, k]) * gains[b, i, j, k]
+                    x[b, c, i, j] = v
 
 
 class MENet(nn.Module):
@@ -56,6 +69,21 @@ class MENet(nn.Module):
     def apply_maps(x: torch.Tensor, gains: torch.Tensor, noise: torch.Tensor) -> torch.Tensor:
         for i in range(ITERATIONS):
             x = (x - noise[:, i:i + 1]) * gains[:, i:i + 1]
+        return x
+
+    @staticmethod
+    def apply_maps_(x: torch.Tensor, gains: torch.Tensor, noise: torch.Tensor) -> torch.Tensor:
+        """``apply_maps`` in place on ``x`` (inference only; the same operations, bit-identical).
+
+        Channels-last maps (B×H×W×8 in memory, as the fast path upsamples them) go through one numba
+        pass per pixel instead of 16 strided tensor sweeps."""
+        if (x.device.type == "cpu" and x.is_contiguous() and x.dtype == gains.dtype == noise.dtype == torch.float32
+                and gains.is_contiguous(memory_format=torch.channels_last)
+                and noise.is_contiguous(memory_format=torch.channels_last)):
+            _apply_nhwc(x.numpy(), gains.permute(0, 2, 3, 1).numpy(), noise.permute(0, 2, 3, 1).numpy())
+            return x
+        for i in range(ITERATIONS):
+            x.sub_(noise[:, i:i + 1]).mul_(gains[:, i:i + 1])
         return x
 
     def forward(self, x: torch.Tensor):

@@ -177,3 +177,17 @@ def test_a_dead_filter_with_positive_bias_is_kept():
     with torch.inference_mode():
         for plain, quick in zip(model.maps(x), model.maps_from_outputs(*fast(x))):
             assert (quick - plain).abs().max() <= 1e-5
+
+
+def test_fast_frame_path_matches_the_plain_one(official):
+    # bounded maps: channels-last upsampling and the numba in-place iteration vs the plain module's
+    fast, plain = DarkLighter(weights=str(official), map_size=64), DarkLighter(weights=str(official), map_size=64,
+                                                                                 fast=False)
+    x = torch.rand(1, 3, 90, 150, generator=torch.Generator().manual_seed(2)) * 0.3
+    assert (fast.enhance_tensor(x) - plain.enhance_tensor(x)).abs().max() <= 1e-5
+    gains, noise = (torch.rand(1, 8, 9, 7) + 0.5).contiguous(memory_format=torch.channels_last), torch.rand(1, 8, 9, 7)
+    noise = noise.contiguous(memory_format=torch.channels_last)
+    y = torch.rand(1, 3, 9, 7)
+    assert torch.equal(MENet.apply_maps_(y.clone(), gains, noise), MENet.apply_maps(y, gains, noise))
+    assert torch.equal(MENet.apply_maps_(y.clone(), gains.contiguous(), noise.contiguous()),
+                       MENet.apply_maps(y, gains, noise))
