@@ -74,6 +74,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--results", type=Path, metavar="RUNS_DIR",
                    help="folder of run folders (default: runs/<dataset>)")
     p.add_argument("--runs", type=_csv, metavar="a,b", help="only these run folders")
+    p.add_argument("--sequences", type=_csv, metavar="a,b", help="only these sequences")
     p.add_argument("--convention", default="pysot", choices=["pysot", "pytracking", "got10k"],
                    help="metric convention (default: pysot, which UAV papers use)")
     p.add_argument("--out", type=Path, help="output folder (default: RUNS_DIR)")
@@ -82,6 +83,11 @@ def build_parser() -> argparse.ArgumentParser:
                    help="pad short results with NaN and truncate long ones (recorded in report.json)")
     p.add_argument("--check", type=Path, metavar="EXPECTED.json",
                    help="exit 1, listing each metric that moved beyond --tol from this stored report")
+    p.add_argument("--day-report", type=Path, metavar="DAY_REPORT.json",
+                   help="report.json of the same trackers on the day twins: adds gap_recovered, the share of "
+                        "the day-to-night gap each enhancer recovers")
+    p.add_argument("--no-curves", action="store_true",
+                   help="--check compares scores only, not the per-threshold curves")
     p.add_argument("--tol", type=float, default=1e-9, help="absolute tolerance for --check (default: %(default)g)")
     p.set_defaults(func=cmd_eval)
 
@@ -124,21 +130,31 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_darken)
 
     p = sub.add_parser("bench", formatter_class=_formatter, help="speed benchmarks against a baseline in the same run")
-    p.add_argument("target", choices=["eval", "enhancers"],
+    p.add_argument("target", choices=["eval", "enhancers", "lime", "trackers"],
                    help="eval: numba kernels vs pysot's numpy loops, UAVDark135-sized; "
-                        "enhancers: ms per patch and per frame, raw vs flushed weights, share of matmul peak")
-    p.add_argument("--sequences", type=int, default=135)
-    p.add_argument("--frames", type=int, default=930)
-    p.add_argument("--runs", type=int, default=5)
+                        "enhancers: ms per patch and per frame, raw vs flushed weights, share of matmul peak; "
+                        "lime: fast solver vs the direct sparse solve and a Python-loop assembly; "
+                        "trackers: FPS of each learned tracker alone and with each enhancer on its patches")
+    p.add_argument("--sequences", type=int, default=135, help="eval: sequences (default: %(default)s)")
+    p.add_argument("--frames", type=int, default=930, help="eval: frames per sequence (default: %(default)s)")
+    p.add_argument("--runs", type=int, default=5, help="eval: runs (default: %(default)s)")
     p.set_defaults(func=cmd_bench)
 
     p = sub.add_parser("demo", formatter_class=_formatter,
-                       help="the main job on the embedded default data: run, evaluate, print the table",
-                       description="Run the OpenCV trackers with every available enhancer on the embedded night "
-                                   "data (no download needed) and print how each enhancer changes the score.")
-    p.add_argument("--results", type=Path, default=DEFAULT_RESULTS, help="result folder (default: %(default)s)")
-    p.add_argument("--workers", type=int, default=1, help="parallel processes (default: %(default)s)")
+                       help="the main job on the embedded synthdark benchmark: run, evaluate, gain table, plots",
+                       description="Run trackers csrt, kcf (plus nanotrack / siamapn when their weights are found) "
+                                   "with identity, darklighter, lime and zerodce on synthdark's night twins and "
+                                   "alone on its day twins; evaluate; print the gain table with the share of the "
+                                   "day-to-night gap each enhancer recovers; write report.json, tables and plots "
+                                   "to --out. Needs no download.")
+    p.add_argument("--quick", action="store_true", help="two short sequences only (under 2 minutes)")
+    p.add_argument("--results", type=Path, default=DEFAULT_RESULTS,
+                   help="where the per-frame result files go (default: %(default)s)")
+    p.add_argument("--out", type=Path, help="report, tables and plots (default: results/synthdark[/quick])")
+    p.add_argument("--trackers", type=_csv, metavar="T[,T...]", help="only these trackers")
+    p.add_argument("--workers", type=int, default=2, help="parallel processes (default: %(default)s)")
     p.add_argument("--force", action="store_true", help="re-run finished sequences")
+    p.add_argument("--no-progress", action="store_true", help="no progress bars")
     p.set_defaults(func=cmd_demo)
     return parser
 
@@ -229,16 +245,29 @@ def cmd_list(args) -> int:
     return 0
 
 
-def cmd_eval(args) -> int:
+def _read_json(path: Path, what: str):
     import json
 
+    try:
+        return json.loads(path.read_text())
+    except FileNotFoundError:
+        raise ToolkitError(f"{what} not found", path) from None
+    except json.JSONDecodeError as exc:
+        raise ToolkitError(f"invalid JSON: {exc.msg}", path, exc.lineno) from None
+
+
+def cmd_eval(args) -> int:
     from toolkit.evaluation.report import compare_reports, evaluate, save_report
     from toolkit.evaluation.tables import to_markdown, write_tables
 
-    dataset = load_dataset(args.dataset, args.root)
+    dataset = load_dataset(args.dataset, args.root).select(args.sequences)
     runs_dir = args.results or DEFAULT_RESULTS / dataset.name
     report = evaluate(dataset, runs_dir, runs=args.runs, convention=args.convention, baseline=args.baseline,
                       allow_length_mismatch=args.allow_length_mismatch)
+    if args.day_report:
+        from toolkit.evaluation.report import add_gap_recovered
+
+        add_gap_recovered(report, _read_json(args.day_report, "day report"))
     out = args.out or runs_dir
     save_report(report, out)
     tables = write_tables(report, out)
@@ -248,13 +277,8 @@ def cmd_eval(args) -> int:
         print(to_markdown(tables["gains"]))
     print(f"report: {out / 'report.json'}")
     if args.check:
-        try:
-            expected = json.loads(args.check.read_text())
-        except FileNotFoundError:
-            raise ToolkitError("expected report not found", args.check) from None
-        except json.JSONDecodeError as exc:
-            raise ToolkitError(f"invalid JSON: {exc.msg}", args.check, exc.lineno) from None
-        problems = compare_reports(report, expected, args.tol)
+        expected = _read_json(args.check, "expected report")
+        problems = compare_reports(report, expected, args.tol, curves=not args.no_curves)
         if problems:
             print(f"check FAILED against {args.check}: {len(problems)} value(s) moved beyond {args.tol:g}")
             for line in problems:
@@ -285,11 +309,17 @@ def cmd_plot(args) -> int:
 
 
 def cmd_bench(args) -> int:
-    from toolkit.bench import bench_enhancers, bench_eval
+    from toolkit import bench
 
     if args.target == "enhancers":
-        return bench_enhancers()
-    return bench_eval(sequences=args.sequences, frames=args.frames, runs=args.runs)
+        return bench.bench_enhancers()
+    if args.target == "lime":
+        return bench.bench_lime()
+    if args.target == "trackers":
+        from toolkit.bench_trackers import bench_trackers
+
+        return bench_trackers()
+    return bench.bench_eval(sequences=args.sequences, frames=args.frames, runs=args.runs)
 
 
 def cmd_darken(args) -> int:
@@ -337,7 +367,9 @@ def cmd_enhance(args) -> int:
 def cmd_demo(args) -> int:
     from toolkit.demo import demo
 
-    return demo(results=args.results, workers=args.workers, force=args.force)
+    demo(results=args.results, out=args.out, quick=args.quick, workers=args.workers, force=args.force,
+         trackers=args.trackers, progress=not args.no_progress)
+    return 0
 
 
 def main(argv: Optional[list[str]] = None) -> int:

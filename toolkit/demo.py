@@ -1,45 +1,71 @@
-"""``toolkit demo``: the main job on data the code renders itself, end to end.
+"""``toolkit demo``: the main job on the embedded ``synthdark`` benchmark, end to end.
 
-Runs every OpenCV tracker with every enhancer that is runnable here on the rendered day and night
-sequences, evaluates both (pysot convention), writes reports, tables and plots, and prints the
-scores and how much of each tracker's daylight score is lost at night. It needs no download.
+Runs trackers {csrt, kcf} (plus ``nanotrack`` / ``siamapn`` when their weights are found) × every
+runnable enhancer of {identity, darklighter, lime, zerodce} on the night twins, and each tracker
+alone on the day twins; evaluates both (pysot convention); adds the day→night gap each enhancer
+recovers; writes ``report.json``, the tables and the plots to ``OUT`` (default
+``results/synthdark``, or ``results/synthdark/quick`` with ``--quick``) and prints the gain table.
+Trackers that crop their own patches get the enhancer on the patches (``patch``, the paper's
+placement); the OpenCV trackers get whole enhanced frames (``frame``: no seam in their search
+window; one enhancement per frame serves both).
 """
 
 from __future__ import annotations
 
+import time
 from pathlib import Path
+from typing import Optional
 
-from toolkit.evaluation.report import evaluate, save_report
+from toolkit.evaluation.report import add_gap_recovered, evaluate, save_report
 from toolkit.evaluation.tables import to_markdown, write_tables
 from toolkit.plots import plot_report
-from toolkit.registry import ENHANCERS, create_dataset
+from toolkit.registry import ENHANCERS, TRACKERS, create_dataset
 from toolkit.runner import RunSpec, run
 
-DEMO_TRACKERS = ("csrt", "kcf", "mosse", "mil")
+CORE_TRACKERS = ("csrt", "kcf")
+LEARNED_TRACKERS = ("nanotrack", "siamapn")  # join when their weights are found
+DEMO_ENHANCERS = ("identity", "darklighter", "lime", "zerodce")
+#: --quick: two short sequences (a car whose light changes, a person): 211 frames per twin
+QUICK_SEQUENCES = ("car09", "person03")
+DEFAULT_OUT = Path("results") / "synthdark"
 
 
-def demo(results: Path = Path("runs"), workers: int = 1, force: bool = False) -> int:
-    enhancers = [e.name for e in ENHANCERS if e.availability()[0]]
-    specs = [RunSpec(t, e) for t in DEMO_TRACKERS for e in enhancers]
+def demo_grid(trackers: Optional[list[str]] = None) -> tuple[list[RunSpec], list[RunSpec]]:
+    """(night specs, day specs) of the demo for the trackers and enhancers runnable here."""
+    if trackers is None:
+        trackers = list(CORE_TRACKERS) + [t for t in LEARNED_TRACKERS if t in TRACKERS and TRACKERS.get(t).availability()[0]]
+    enhancers = [e for e in DEMO_ENHANCERS if e in ENHANCERS and ENHANCERS.get(e).availability()[0]]
+    night, day = [], []
+    for tracker in trackers:
+        mode = "patch" if getattr(TRACKERS.get(tracker).factory, "supports_patch", False) else "frame"
+        night += [RunSpec(tracker, e, mode=mode) for e in enhancers]
+        day.append(RunSpec(tracker, "identity", mode=mode))
+    return night, day
+
+
+def demo(results: Path = Path("runs"), out: Optional[Path] = None, quick: bool = False, workers: int = 2,
+         force: bool = False, trackers: Optional[list[str]] = None, progress: bool = True) -> dict:
+    """Run, evaluate and report the demo grid; return the night report (with ``gap_recovered``)."""
+    start = time.perf_counter()
+    out = Path(out) if out is not None else DEFAULT_OUT / "quick" if quick else DEFAULT_OUT
+    night_specs, day_specs = demo_grid(trackers)
+    subset = list(QUICK_SEQUENCES) if quick else None
     reports = {}
-    for night in (False, True):
-        dataset = create_dataset("rendered", night=night)
-        print(f"== {dataset.name}: {len(dataset)} sequences, {dataset.num_frames} frames, "
-              f"{len(specs)} runs ({', '.join(DEMO_TRACKERS)} × {', '.join(enhancers)})")
-        run(dataset, specs, results, workers=workers, force=force)
-        runs_dir = Path(results) / dataset.name
-        report = evaluate(dataset, runs_dir, runs=[s.run_name for s in specs])
-        save_report(report, runs_dir)
-        tables = write_tables(report, runs_dir)
-        plot_report(report, runs_dir / "plots")
-        print(to_markdown(tables["scores"]))
-        if len(tables["gains"]):
-            print(to_markdown(tables["gains"]))
-        reports[night] = report
-    print("== day → night (success AUC, identity enhancer)")
-    for tracker in DEMO_TRACKERS:
-        day = reports[False]["runs"][f"{tracker}_identity"]["overall"]["success_auc"]
-        night = reports[True]["runs"][f"{tracker}_identity"]["overall"]["success_auc"]
-        print(f"  {tracker:<6} day {day:.3f}  night {night:.3f}  ({(night - day) / day * 100:+.1f} %)")
-    print(f"reports, tables and plots: {Path(results) / 'rendered'} and {Path(results) / 'rendered_night'}")
-    return 0
+    for light, specs in (("day", day_specs), ("night", night_specs)):
+        dataset = create_dataset("synthdark" if light == "night" else "synthdark_day").select(subset)
+        names = sorted({s.tracker for s in specs}), sorted({s.enhancer for s in specs})
+        print(f"== {dataset.name}: {len(dataset)} sequences, {dataset.num_frames} frames; "
+              f"{', '.join(names[0])} × {', '.join(names[1])}", flush=True)
+        run(dataset, specs, results, workers=workers, force=force, progress=progress)
+        reports[light] = evaluate(dataset, Path(results) / dataset.name, runs=[s.run_name for s in specs])
+    report = add_gap_recovered(reports["night"], reports["day"])
+    out.mkdir(parents=True, exist_ok=True)
+    save_report(report, out)
+    save_report(reports["day"], out / "day")
+    tables = write_tables(report, out)
+    plot_report(report, out / "plots")
+    print(to_markdown(tables["scores"]))
+    print("gains on the night twins (gap_recovered: share of the day→night gap recovered):")
+    print(to_markdown(tables["gains"]))
+    print(f"report, tables and plots: {out}  ({time.perf_counter() - start:.0f} s)")
+    return report

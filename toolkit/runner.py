@@ -227,10 +227,18 @@ def _remove_stale_temporaries(folder: Path) -> None:
         tmp.unlink(missing_ok=True)
 
 
-def _job(specs: list[RunSpec], sequence: Sequence) -> tuple[str, list[SequenceResult]]:
+def _init_worker() -> None:
+    """One sequence per process: threads would only fight over the cores (torch reads these at import)."""
+    import os
+
     import cv2
 
-    cv2.setNumThreads(1)  # one sequence per process: threads would only fight over the cores
+    for variable in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS", "NUMBA_NUM_THREADS"):
+        os.environ[variable] = "1"
+    cv2.setNumThreads(1)
+
+
+def _job(specs: list[RunSpec], sequence: Sequence) -> tuple[str, list[SequenceResult]]:
     return sequence.name, track_sequence_group(specs, sequence)
 
 
@@ -251,6 +259,7 @@ def run(dataset: Dataset, specs: list[RunSpec], results: Path, workers: int = 1,
     dataset.prepare(workers=workers, progress=progress)
     mode_of = {spec.run_name: mode for spec, mode in zip(specs, modes)}
     folders = {}
+    plan = []  # (group, [(sequence, runs of the group still to do on it)])
     for group in group_specs(specs, modes):
         for spec in group:
             folder = run_dir(results, dataset, spec)
@@ -263,32 +272,42 @@ def run(dataset: Dataset, specs: list[RunSpec], results: Path, workers: int = 1,
             pending = [spec for spec in group if force or not is_finished(folders[spec.run_name], sequence)]
             if pending:
                 todo.append((sequence, pending))
-        total = sum(len(seq) * len(pending) for seq, pending in todo)
-        done = sum(len(group) for _ in dataset) - sum(len(pending) for _, pending in todo)
-        desc = " + ".join(s.run_name for s in group) + (f" ({done} done)" if done else "")
-        with tqdm(total=total, desc=desc, unit="frame", disable=None if progress else True, leave=True) as bar:
-            if workers <= 1:
+        plan.append((group, todo))
+
+    def describe(runs: list[RunSpec], todo: list) -> tuple[int, str]:
+        done = len(dataset) * len(runs) - sum(len(pending) for _, pending in todo)
+        return sum(len(seq) * len(pending) for seq, pending in todo), (f" ({done} done)" if done else "")
+
+    if workers <= 1:
+        for group, todo in plan:
+            total, done = describe(group, todo)
+            desc = " + ".join(s.run_name for s in group) + done
+            with tqdm(total=total, desc=desc, unit="frame", disable=None if progress else True, leave=True) as bar:
                 for sequence, pending in todo:
                     outputs = track_sequence_group(pending, sequence, on_frame=lambda k=len(pending): bar.update(k))
                     for spec, result in zip(pending, outputs):
                         write_result(folders[spec.run_name], sequence, result)
-            else:
-                _run_parallel(todo, folders, workers, bar)
+    else:  # one pool for every run: workers start once, and short runs fill the gaps of long ones
+        jobs = sorted((job for _, todo in plan for job in todo), key=lambda job: -len(job[0]) * len(job[1]))
+        total, done = describe(specs, jobs)
+        with tqdm(total=total, desc=f"{len(specs)} run(s), {workers} workers{done}", unit="frame",
+                  disable=None if progress else True, leave=True) as bar:
+            _run_parallel(jobs, folders, workers, bar)
     return folders
 
 
-def _run_parallel(todo: list, folders: dict[str, Path], workers: int, bar) -> None:
-    by_name = {sequence.name: (sequence, pending) for sequence, pending in todo}
+def _run_parallel(jobs: list, folders: dict[str, Path], workers: int, bar) -> None:
     # spawn, not fork: torch and OpenCV thread pools do not survive a fork reliably
     context = multiprocessing.get_context("spawn")
-    with ProcessPoolExecutor(max_workers=min(workers, len(todo) or 1), mp_context=context) as pool:
-        pending_jobs = {pool.submit(_job, specs, sequence) for sequence, specs in todo}
+    with ProcessPoolExecutor(max_workers=min(workers, len(jobs) or 1), mp_context=context,
+                             initializer=_init_worker) as pool:
+        pending_jobs = {pool.submit(_job, specs, sequence): (sequence, specs) for sequence, specs in jobs}
         try:
             while pending_jobs:
-                done, pending_jobs = wait(pending_jobs, return_when=FIRST_COMPLETED)
+                done, _ = wait(pending_jobs, return_when=FIRST_COMPLETED)
                 for future in done:
-                    name, outputs = future.result()
-                    sequence, specs = by_name[name]
+                    sequence, specs = pending_jobs.pop(future)
+                    _, outputs = future.result()
                     for spec, result in zip(specs, outputs):
                         write_result(folders[spec.run_name], sequence, result)
                     bar.update(len(sequence) * len(specs))

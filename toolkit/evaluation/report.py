@@ -160,31 +160,68 @@ def gains(report: dict, baseline: Optional[str] = None) -> list[dict]:
     return rows
 
 
-def compare_reports(current: dict, expected: dict, tol: float) -> list[str]:
-    """Every metric of ``expected`` that moved beyond ``tol`` (absolute) in ``current``, or vanished."""
+def add_gap_recovered(night: dict, day: dict) -> dict:
+    """Add the day→night gap each enhancer recovers: (night with it − night) / (day − night).
+
+    ``night`` and ``day`` are reports of the same trackers on the night and day twins of a
+    benchmark (``synthdark`` / ``synthdark_day``). Per night run, ``gap_recovered`` holds that
+    fraction for success AUC and precision (None when the tracker has no day→night gap), with the
+    day and night identity scores it was computed from; gain rows get the same fractions. 1 means
+    the enhancer brings the tracker back to its daylight score, 0 means no change, < 0 worse.
+    """
+    day_identity = {r["tracker"]: r for r in day["runs"].values() if r["enhancer"] == "identity"}
+    night_identity = {r["tracker"]: r for r in night["runs"].values() if r["enhancer"] == "identity"}
+    recovered = {}
+    for name, run in night["runs"].items():
+        tracker = run["tracker"]
+        if tracker not in day_identity or tracker not in night_identity:
+            continue
+        entry = {}
+        for metric in ("success_auc", "precision_20px"):
+            d, n = day_identity[tracker]["overall"][metric], night_identity[tracker]["overall"][metric]
+            gap = d - n
+            entry[metric] = (run["overall"][metric] - n) / gap if gap > 0 else None
+            entry[f"day_{metric}"] = d
+            entry[f"night_{metric}"] = n
+        run["gap_recovered"] = recovered[name] = entry
+    for row in night["gains"]:
+        if row["subset"] == "ALL" and row["run"] in recovered:
+            row["gap_recovered_success"] = recovered[row["run"]]["success_auc"]
+            row["gap_recovered_precision"] = recovered[row["run"]]["precision_20px"]
+    night["day_report"] = {"dataset": day["dataset"]["name"], "runs": sorted(day["runs"])}
+    return night
+
+
+def compare_reports(current: dict, expected: dict, tol: float, curves: bool = True) -> list[str]:
+    """Every metric of ``expected`` that moved beyond ``tol`` (absolute) in ``current``, or vanished.
+
+    Percentages (``*_pct``) get ``100 × tol``. ``curves=False`` leaves out the per-threshold curves,
+    whose single points move in steps of one frame on short sequences.
+    """
     problems: list[str] = []
 
-    def walk(exp, cur, where):
+    def walk(exp, cur, where, scale=1.0):
         if isinstance(exp, dict):
             for key, value in exp.items():
-                if key in ("root",):
+                if key in ("root",) or (not curves and key.endswith("_curve")):
                     continue
                 if not isinstance(cur, dict) or key not in cur:
                     problems.append(f"{where}/{key}: missing")
                 else:
-                    walk(value, cur[key], f"{where}/{key}")
+                    walk(value, cur[key], f"{where}/{key}", 100.0 if key.endswith("_pct") else 1.0)
         elif isinstance(exp, list):
             if not isinstance(cur, list) or len(cur) != len(exp):
                 problems.append(f"{where}: length {len(exp)} expected, got {len(cur) if isinstance(cur, list) else cur!r}")
                 return
             for i, (e, c) in enumerate(zip(exp, cur)):
-                walk(e, c, f"{where}[{i}]")
+                walk(e, c, f"{where}[{i}]", scale)
         elif isinstance(exp, bool) or exp is None or isinstance(exp, str):
             if exp != cur:
                 problems.append(f"{where}: expected {exp!r}, got {cur!r}")
         elif isinstance(exp, (int, float)):
-            if not isinstance(cur, (int, float)) or not (abs(cur - exp) <= tol or (math.isnan(exp) and math.isnan(cur))):
-                problems.append(f"{where}: expected {exp!r}, got {cur!r} (|Δ| > {tol:g})")
+            limit = tol * scale
+            if not isinstance(cur, (int, float)) or not (abs(cur - exp) <= limit or (math.isnan(exp) and math.isnan(cur))):
+                problems.append(f"{where}: expected {exp!r}, got {cur!r} (|Δ| > {limit:g})")
 
     timing_free = {k: v for k, v in expected.items() if k != "dataset"}
     walk(_without_timings(timing_free), current, "")

@@ -1,7 +1,8 @@
 """Tables from a report, in the DarkLighter paper's form, as Markdown, CSV and LaTeX (pandas).
 
 - ``scores``: every run — success AUC, precision@20 px, normalised precision, speed.
-- ``gains`` (paper Table I): per tracker, each enhancer's success/precision, absolute and % gain.
+- ``gains`` (paper Table I): per tracker, each enhancer's success/precision, absolute and % gain, and
+  on day/night twins the fraction of the day→night gap it recovers.
 - ``attributes`` (paper Table II): per attribute, success/precision without and with each enhancer, Δ%.
 """
 
@@ -36,9 +37,13 @@ def gains_table(report: dict, subset: str = "ALL") -> pd.DataFrame:
                      "success_gain_pct": g["success_gain_pct"],
                      "precision": g["precision_20px"],
                      "precision_gain": g["precision_20px"] - g["baseline_precision_20px"],
-                     "precision_gain_pct": g["precision_gain_pct"]})
+                     "precision_gain_pct": g["precision_gain_pct"],
+                     "gap_recovered_success": g.get("gap_recovered_success"),
+                     "gap_recovered_precision": g.get("gap_recovered_precision")})
     columns = ["tracker", "enhancer", "baseline", "success", "success_gain", "success_gain_pct",
                "precision", "precision_gain", "precision_gain_pct"]
+    if any("gap_recovered_success" in g for g in report["gains"]):
+        columns += ["gap_recovered_success", "gap_recovered_precision"]
     return pd.DataFrame(rows, columns=columns)
 
 

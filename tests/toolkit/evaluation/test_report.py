@@ -123,3 +123,22 @@ def test_check_passes_on_itself_and_fails_when_a_result_moves(tmp_path, capsys):
     out = capsys.readouterr().out
     assert "check FAILED" in out and "/runs/run_b/overall/success_auc" in out
     assert "/runs/run_a/" not in out
+
+
+def test_gap_recovered_from_day_and_night_reports():
+    from toolkit.evaluation.report import add_gap_recovered
+
+    def report(scores):
+        runs = {f"csrt_{e}": {"tracker": "csrt", "enhancer": e, "overall": {"success_auc": s, "precision_20px": p}}
+                for e, (s, p) in scores.items()}
+        gains = [{"run": name, "subset": "ALL"} for name in runs if not name.endswith("identity")]
+        return {"dataset": {"name": "x"}, "runs": runs, "gains": gains}
+
+    day = report({"identity": (0.6, 0.8)})
+    night = report({"identity": (0.4, 0.8), "darklighter": (0.5, 0.7)})
+    add_gap_recovered(night, day)
+    recovered = night["runs"]["csrt_darklighter"]["gap_recovered"]
+    assert recovered["success_auc"] == pytest.approx(0.5)  # (0.5 - 0.4) / (0.6 - 0.4)
+    assert recovered["precision_20px"] is None  # no day→night gap in precision: nothing to recover
+    assert night["runs"]["csrt_identity"]["gap_recovered"]["success_auc"] == 0.0
+    assert night["gains"][0]["gap_recovered_success"] == pytest.approx(0.5)
