@@ -11,14 +11,12 @@ to its ratio denominators (unlike pysot). Anchors are rebuilt every frame from t
 
 from __future__ import annotations
 
-from pathlib import Path
-from typing import Optional
 
 import numpy as np
 
 from toolkit.registry import register_tracker
-from trackers.siamese import SiameseConfig, SiameseTracker, decode_anchor_deltas, find_weights, hanning_window, \
-    load_torch_model, softmax_foreground
+from trackers.siamese import SiameseConfig, TorchSiameseTracker, decode_anchor_deltas, hanning_window, \
+    softmax_foreground
 
 CONFIG = SiameseConfig(exemplar_size=127, instance_size=287, penalty_k=0.08, window_influence=0.4364, lr=0.302,
                        ratio_eps=1e-5)
@@ -46,26 +44,16 @@ def apn_anchors(ranchors: np.ndarray) -> np.ndarray:
 
 
 @register_tracker("siamapn")
-class SiamAPN(SiameseTracker):
+class SiamAPN(TorchSiameseTracker):
     """SiamAPN (authors' architecture and tracking); needs --weights (authors' general_model.pth)."""
 
     config = CONFIG
+    official = OFFICIAL
 
-    def __init__(self, weights: Optional[str] = None, device: str = "cpu"):
-        super().__init__()
-        import torch
-
+    def build_model(self):
         from trackers.models.siamapn import SiamAPNModel
 
-        model, self.weights = load_torch_model(SiamAPNModel(), self.name, weights, OFFICIAL)
-        self.torch, self.device = torch, device
-        self.model = model.to(device)
-        self.last_outputs: dict = {}
-
-    @classmethod
-    def availability(cls) -> tuple[bool, str]:
-        found = find_weights(None)
-        return (True, "") if found and Path(found).is_file() else (False, f"no weights (--weights PATH); {OFFICIAL}")
+        return SiamAPNModel()
 
     def make_window(self) -> np.ndarray:
         return hanning_window(SCORE_SIZE)

@@ -313,6 +313,34 @@ def decode_anchor_deltas(loc: np.ndarray, anchors: np.ndarray) -> np.ndarray:
     return pred
 
 
+class TorchSiameseTracker(SiameseTracker):
+    """A Siamese tracker whose network is a torch module loaded strictly from an official checkpoint.
+
+    Subclasses give ``official`` (where the authors publish the weights) and ``build_model()``.
+    """
+
+    official: str = ""
+
+    def __init__(self, weights: Optional[str] = None, device: str = "cpu"):
+        super().__init__()
+        import torch
+
+        model, self.weights = load_torch_model(self.build_model(), self.name, weights, self.official)
+        self.torch, self.device = torch, device
+        self.model = model.to(device)
+        self.last_outputs: dict = {}
+
+    def build_model(self):  # pragma: no cover - overridden
+        raise NotImplementedError
+
+    @classmethod
+    def availability(cls) -> tuple[bool, str]:
+        from pathlib import Path
+
+        found = find_weights(None)
+        return (True, "") if found and Path(found).is_file() else (False, f"no weights (--weights PATH); {cls.official}")
+
+
 def load_torch_model(model, tracker: str, weights: Optional[str], hint: str):
     """Build-time checkpoint loading for the torch trackers: strict keys, ``{'state_dict'}`` or bare,
     optional ``module.`` prefix, any float dtype into float32 (``enhancers.learned.load_weights``)."""

@@ -11,14 +11,13 @@ coordinate-major (dx of anchors 0–4, then dy, dw, dh). Crops and post-processi
 from __future__ import annotations
 
 import math
-from pathlib import Path
 from typing import Optional
 
 import numpy as np
 
 from toolkit.registry import register_tracker
-from trackers.siamese import SiameseConfig, SiameseTracker, decode_anchor_deltas, find_weights, hanning_window, \
-    load_torch_model, softmax_foreground
+from trackers.siamese import SiameseConfig, TorchSiameseTracker, decode_anchor_deltas, hanning_window, \
+    softmax_foreground
 
 CONFIG = SiameseConfig(exemplar_size=127, instance_size=287, penalty_k=0.16, window_influence=0.40, lr=0.30)
 STRIDE, RATIOS, SCALES = 8, (0.33, 0.5, 1, 2, 3), (8,)
@@ -51,27 +50,20 @@ def generate_anchors(score_size: int = SCORE_SIZE, stride: int = STRIDE) -> np.n
 
 
 @register_tracker("siamrpnpp")
-class SiamRPNpp(SiameseTracker):
+class SiamRPNpp(TorchSiameseTracker):
     """SiamRPN++ AlexNet (pysot siamrpn_alex_dwxcorr); needs --weights (pysot model zoo)."""
 
     config = CONFIG
+    official = OFFICIAL
 
-    def __init__(self, weights: Optional[str] = None, device: str = "cpu"):
-        super().__init__()
-        import torch
-
+    def build_model(self):
         from trackers.models.siamrpn import SiamRPNAlex
 
-        model, self.weights = load_torch_model(SiamRPNAlex(), self.name, weights, OFFICIAL)
-        self.torch, self.device = torch, device
-        self.model = model.to(device)
-        self.anchors = generate_anchors()
-        self.last_outputs: dict = {}
+        return SiamRPNAlex()
 
-    @classmethod
-    def availability(cls) -> tuple[bool, str]:
-        found = find_weights(None)
-        return (True, "") if found and Path(found).is_file() else (False, f"no weights (--weights PATH); {OFFICIAL}")
+    def __init__(self, weights: Optional[str] = None, device: str = "cpu"):
+        super().__init__(weights, device)
+        self.anchors = generate_anchors()
 
     def make_window(self) -> np.ndarray:
         return hanning_window(SCORE_SIZE, len(RATIOS) * len(SCALES))
