@@ -1,0 +1,416 @@
+"""One trainer for the learned enhancers (DarkLighter's ME-Net and Zero-DCE's DCE-Net).
+
+Unpaired images from folders (searched recursively), random square crops, the model's own
+non-reference losses (:mod:`enhancers.darklighter.losses`, :mod:`enhancers.zerodce.losses`), Adam
+lr 1e-4 with weight decay 1e-4 and gradient-norm clipping at 0.1, as both authors' ``lowlight_train.py``.
+A model is a :class:`Recipe` (network class + loss); the loop, data, checkpoints and model card are
+shared, so the two enhancers are trained the same way.
+
+* Determinism: batch ``s`` is a function of (seed, s) only — epoch ``e`` visits a permutation drawn
+  from (seed, e), each crop from (seed, s, j) — so a run resumed from its checkpoint sees the same
+  batches and ends with the same weights as an uninterrupted one (same device and thread count).
+* Checkpoints ``OUT.ckpt`` (model, Adam state, step, loss history, wall time, config) are written
+  atomically every ``checkpoint_every`` steps, at the end and on Ctrl-C; ``resume`` continues one.
+* ``synthesize_exposures`` turns each normal-light image into a multi-exposure stack (the paper
+  trains on SICE Part 1's multi-exposure sequences) with the project's night camera model
+  (:class:`datasets.camera.NightCamera`): see :data:`EXPOSURE_FACTORS`.
+* The result: ``OUT`` holds the bare state dict in the authors' layout (loads with the enhancer's
+  ``weights=`` / ``--enhancer-weights``), and ``OUT`` with suffix ``.json`` a model card.
+
+CPU defaults (``--batch``/``--crop`` not given on a CPU): batch 8 of 128² crops, chosen by
+measurement on the 2-core development machine (see :data:`CPU_DEFAULTS`); on CUDA the authors'
+batch 32 of 256².
+"""
+
+from __future__ import annotations
+
+import hashlib
+import io
+import json
+import math
+import os
+import platform
+import shlex
+import time
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import asdict, dataclass, field, replace
+from pathlib import Path
+from typing import Callable, Optional
+
+import cv2
+import numpy as np
+import torch
+from torch import nn
+
+from datasets.base import IMAGE_EXTENSIONS, read_image
+from toolkit.errors import ToolkitError
+from toolkit.io import atomic_write_bytes, atomic_write_text
+
+#: the authors' settings (DarkLighter ``lowlight_train.py``; Zero-DCE's uses batch 8): used on CUDA
+AUTHORS_DEFAULTS = {"batch": 32, "crop": 256}
+#: one DarkLighter step on the 2-core CPU (random-VGG L_sem): 32 × 256² ≈ 25 s, 8 × 128² ≈ 1.6 s
+#: (see the commit that set it); 8 × 128² gives ~2,000 steps an hour
+CPU_DEFAULTS = {"batch": 8, "crop": 128}
+#: multi-exposure stack per normal-light image: the camera model's auto-exposure (mean ≈ 10/255, as
+#: real night UAV frames) times each factor, rendered with sensor noise + JPEG and without either;
+#: plus the normal-light image itself (SICE stacks also hold well-exposed shots)
+EXPOSURE_FACTORS = (0.5, 1.0, 2.0, 4.0, 8.0)
+IMAGE_CACHE_BYTES = 2 << 30
+CHECKPOINT_FORMAT = "toolkit-train-checkpoint/1"
+
+
+# --- models --------------------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class Recipe:
+    """What differs between the models: the network class and how its loss is built from the config."""
+
+    name: str
+    model_class: Callable[[], nn.Module]
+    make_loss: Callable[["TrainConfig"], nn.Module]
+
+
+def _darklighter_loss(config: "TrainConfig") -> nn.Module:
+    from enhancers.darklighter.losses import DarkLighterLoss, semantic_features
+
+    return DarkLighterLoss(semantic_features(config.vgg_weights), config.loss_weights)
+
+
+def _zerodce_loss(config: "TrainConfig") -> nn.Module:
+    from enhancers.zerodce.losses import ZeroDCELoss
+
+    if config.vgg_weights:
+        raise ToolkitError("--vgg-weights applies to darklighter only (Zero-DCE has no semantic loss)")
+    if config.loss_weights != "code":
+        raise ToolkitError("zerodce has only the authors' code weights (--loss-weights code)")
+    return ZeroDCELoss()
+
+
+def _menet():
+    from enhancers.darklighter.model import MENet
+
+    return MENet()
+
+
+def _dcenet():
+    from enhancers.zerodce import DCENet
+
+    return DCENet()
+
+
+RECIPES = {"darklighter": Recipe("darklighter", _menet, _darklighter_loss),
+           "zerodce": Recipe("zerodce", _dcenet, _zerodce_loss)}
+
+
+def authors_init(model: nn.Module, generator: torch.Generator) -> None:
+    """Both authors' ``weights_init``: conv weights ~ N(0, 0.02); biases keep PyTorch's default
+    distribution U(±1/√fan_in), here drawn from ``generator`` too so that a seed fixes the whole init."""
+    with torch.no_grad():
+        for module in model.modules():
+            if isinstance(module, nn.Conv2d):
+                module.weight.copy_(torch.randn(module.weight.shape, generator=generator) * 0.02)
+                if module.bias is not None:
+                    bound = 1 / math.sqrt(module.weight[0].numel())
+                    module.bias.copy_((torch.rand(module.bias.shape, generator=generator) * 2 - 1) * bound)
+
+
+# --- configuration -------------------------------------------------------------------------------
+
+@dataclass
+class TrainConfig:
+    model: str
+    images: list[str]
+    out: str
+    steps: Optional[int] = None
+    epochs: Optional[int] = None
+    batch: Optional[int] = None  # None: AUTHORS_DEFAULTS on CUDA, CPU_DEFAULTS on CPU
+    crop: Optional[int] = None
+    lr: float = 1e-4
+    weight_decay: float = 1e-4
+    clip: float = 0.1
+    seed: int = 0
+    synthesize_exposures: bool = False
+    vgg_weights: Optional[str] = None
+    loss_weights: str = "code"
+    device: str = "auto"
+    checkpoint_every: int = 10
+    init: Optional[str] = None
+
+    #: fields a resumed run must share with its checkpoint (the rest may change, e.g. more steps)
+    RUN_DEFINING = ("model", "batch", "crop", "lr", "weight_decay", "clip", "seed", "synthesize_exposures",
+                    "vgg_weights", "loss_weights", "init")
+
+    def resolved(self) -> "TrainConfig":
+        if self.model not in RECIPES:
+            raise ToolkitError(f"unknown model {self.model!r} (darklighter or zerodce)")
+        if (self.steps is None) == (self.epochs is None):
+            raise ToolkitError("give exactly one of --steps and --epochs")
+        if (self.steps is not None and self.steps < 1) or (self.epochs is not None and self.epochs < 1):
+            raise ToolkitError("--steps / --epochs must be at least 1")
+        device = self.device
+        if device == "auto":
+            device = "cuda" if torch.cuda.is_available() else "cpu"
+        if device.startswith("cuda") and not torch.cuda.is_available():
+            raise ToolkitError("--device cuda: no CUDA device available")
+        defaults = AUTHORS_DEFAULTS if device.startswith("cuda") else CPU_DEFAULTS
+        config = replace(self, device=device, batch=self.batch or defaults["batch"], crop=self.crop or defaults["crop"])
+        if config.batch < 1 or config.crop < 16:
+            raise ToolkitError("--batch must be ≥ 1 and --crop ≥ 16 (the 16×16-pixel lightness patches)")
+        return config
+
+    def command(self) -> str:
+        """The exact ``toolkit train`` command that reproduces this run (defaults spelled out)."""
+        parts = ["toolkit", "train", self.model, "--images", *self.images, "--out", self.out]
+        parts += ["--steps", str(self.steps)] if self.steps is not None else ["--epochs", str(self.epochs)]
+        parts += ["--batch", str(self.batch), "--crop", str(self.crop), "--seed", str(self.seed),
+                  "--device", self.device]
+        if self.synthesize_exposures:
+            parts.append("--synthesize-exposures")
+        if self.vgg_weights:
+            parts += ["--vgg-weights", self.vgg_weights]
+        if self.loss_weights != "code":
+            parts += ["--loss-weights", self.loss_weights]
+        if self.init:
+            parts += ["--init", self.init]
+        return shlex.join(parts)
+
+
+# --- data ----------------------------------------------------------------------------------------
+
+def find_images(folders: list[str]) -> list[Path]:
+    files: list[Path] = []
+    for folder in folders:
+        path = Path(folder)
+        if path.is_file():
+            files.append(path)
+        elif path.is_dir():
+            files += sorted(p for p in path.rglob("*") if p.suffix.lower() in IMAGE_EXTENSIONS and p.is_file())
+        else:
+            raise ToolkitError("image folder not found", path)
+    if not files:
+        raise ToolkitError(f"no images ({', '.join(IMAGE_EXTENSIONS)}) in {', '.join(folders)}")
+    return files
+
+
+@dataclass(frozen=True)
+class Variant:
+    """One member of a synthesized exposure stack: ``factor`` × auto-exposure, or None = the image itself."""
+
+    factor: Optional[float] = None
+    noisy: bool = True
+
+    def label(self) -> str:
+        return "original" if self.factor is None else f"x{self.factor:g}{'' if self.noisy else '-clean'}"
+
+
+class TrainingImages:
+    """Crops for training: sample ``i`` is image ``i // len(variants)`` as variant ``i % len(variants)``."""
+
+    def __init__(self, folders: list[str], crop: int, synthesize_exposures: bool = False):
+        from datasets.camera import NightCamera
+
+        self.files = find_images(folders)
+        self.crop = crop
+        self.camera = NightCamera()
+        self.variants = [Variant()]
+        if synthesize_exposures:
+            self.variants = [Variant(f, noisy) for f in EXPOSURE_FACTORS for noisy in (True, False)] + [Variant()]
+        # noise-free, lossless rendering: same light, no sensor noise, no JPEG
+        self.clean_camera = replace(self.camera, shot_noise=0.0, read_noise=0.0, jpeg_quality=None)
+        self._cache: dict[Path, np.ndarray] = {}
+        self._cached_bytes = 0
+
+    def __len__(self) -> int:
+        return len(self.files) * len(self.variants)
+
+    def describe(self) -> dict:
+        return {"folders": None, "images": len(self.files), "samples_per_epoch": len(self),
+                "files_sha256": hashlib.sha256("\n".join(map(str, self.files)).encode()).hexdigest(),
+                "synthesized_exposures": [v.label() for v in self.variants] if len(self.variants) > 1 else None,
+                "camera": self.camera.as_dict() if len(self.variants) > 1 else None}
+
+    def _image(self, path: Path) -> np.ndarray:
+        image = self._cache.get(path)
+        if image is None:
+            image = read_image(path)
+            if self._cached_bytes + image.nbytes <= IMAGE_CACHE_BYTES:
+                self._cache[path] = image
+                self._cached_bytes += image.nbytes
+        return image
+
+    def sample(self, index: int, rng: np.random.Generator) -> np.ndarray:
+        """3×crop×crop float32 RGB/255 (the networks' input convention)."""
+        image = self._image(self.files[index // len(self.variants)])
+        variant = self.variants[index % len(self.variants)]
+        height, width = image.shape[:2]
+        if min(height, width) < self.crop:  # too small for a crop: upscale the short side to it
+            scale = self.crop / min(height, width)
+            image = cv2.resize(image, (max(self.crop, round(width * scale)), max(self.crop, round(height * scale))),
+                               interpolation=cv2.INTER_LINEAR)
+            height, width = image.shape[:2]
+        y = int(rng.integers(0, height - self.crop + 1))
+        x = int(rng.integers(0, width - self.crop + 1))
+        crop = np.ascontiguousarray(image[y:y + self.crop, x:x + self.crop])
+        if variant.factor is not None:
+            camera = self.camera if variant.noisy else self.clean_camera
+            lamps = camera.lamp_map(crop.shape[:2], rng, count=int(rng.integers(0, camera.lamp_count + 1)))
+            scale = camera.auto_exposure(crop, lamps) * variant.factor
+            crop = camera.render(crop, rng, lamps, exposure_scale=scale)
+        rgb = (crop[:, :, ::-1] / 255.0).astype(np.float32)  # float64 division then cast, as the authors'
+        return np.ascontiguousarray(rgb.transpose(2, 0, 1))
+
+
+class BatchSchedule:
+    """Which samples and crops make batch ``step``: a function of (seed, step) only, for exact resumes."""
+
+    def __init__(self, data: TrainingImages, batch: int, seed: int):
+        self.data, self.batch, self.seed = data, batch, seed
+        self.steps_per_epoch = math.ceil(len(data) / batch)
+
+    def indices(self, step: int) -> np.ndarray:
+        epoch, k = divmod(step, self.steps_per_epoch)
+        order = np.random.default_rng([self.seed, epoch]).permutation(len(self.data))
+        # the last batch of an epoch (and every batch of a set smaller than one) is filled up by
+        # wrapping around the permutation: every batch has the same size
+        return np.resize(order, self.steps_per_epoch * self.batch)[k * self.batch:(k + 1) * self.batch]
+
+    def __call__(self, step: int) -> torch.Tensor:
+        crops = [self.data.sample(int(i), np.random.default_rng([self.seed, step, j]))
+                 for j, i in enumerate(self.indices(step))]
+        return torch.from_numpy(np.stack(crops))
+
+
+# --- checkpoints and outputs ---------------------------------------------------------------------
+
+def checkpoint_path(out: str | os.PathLike) -> Path:
+    out = Path(out)
+    return out.with_name(out.name + ".ckpt")
+
+
+def card_path(out: str | os.PathLike) -> Path:
+    return Path(out).with_suffix(".json")
+
+
+def save_torch(path: Path, obj) -> bytes:
+    buffer = io.BytesIO()
+    torch.save(obj, buffer)
+    data = buffer.getvalue()
+    atomic_write_bytes(path, data)
+    return data
+
+
+def _mean_terms(history: list[dict], last: int) -> dict:
+    rows = history[-last:]
+    return {k: float(np.mean([r[k] for r in rows])) for k in rows[0]} if rows else {}
+
+
+# --- the loop ------------------------------------------------------------------------------------
+
+def train(config: TrainConfig, resume: bool = False, progress: bool = True) -> dict:
+    """Train ``config.model``; write ``config.out`` (weights) and its model card; return the card."""
+    defaults_used = config.batch is None or config.crop is None
+    config = config.resolved()
+    recipe = RECIPES[config.model]
+    device = torch.device(config.device)
+    if device.type == "cpu":
+        torch.set_flush_denormal(True)  # weight decay drives dead filters to denormals (README B.2)
+    data = TrainingImages(config.images, config.crop, config.synthesize_exposures)
+    schedule = BatchSchedule(data, config.batch, config.seed)
+    total_steps = config.steps if config.steps is not None else config.epochs * schedule.steps_per_epoch
+
+    model = recipe.model_class()
+    if config.init:
+        from enhancers.learned import load_weights
+
+        load_weights(model, config.init)
+    else:
+        authors_init(model, torch.Generator().manual_seed(config.seed))
+    model.to(device).train()
+    loss_fn = recipe.make_loss(config).to(device)
+    optimiser = torch.optim.Adam(model.parameters(), lr=config.lr, weight_decay=config.weight_decay)
+
+    step, history, elapsed = 0, [], 0.0
+    ckpt = checkpoint_path(config.out)
+    defining = {k: getattr(config, k) for k in TrainConfig.RUN_DEFINING}
+    defining["data"] = data.describe()["files_sha256"]
+    if resume and ckpt.is_file():
+        state = torch.load(ckpt, map_location="cpu", weights_only=True)
+        if state.get("format") != CHECKPOINT_FORMAT:
+            raise ToolkitError("not a training checkpoint of this toolkit", ckpt)
+        changed = sorted(k for k in defining if state["defining"].get(k) != defining[k])
+        if changed:
+            raise ToolkitError("cannot resume: the run differs from its checkpoint in "
+                               + ", ".join(f"{k} ({state['defining'].get(k)!r} → {defining[k]!r})" for k in changed), ckpt)
+        model.load_state_dict(state["model"])
+        optimiser.load_state_dict(state["optimizer"])
+        step, history, elapsed = state["step"], state["history"], state["elapsed_s"]
+
+    def save_checkpoint() -> None:
+        save_torch(ckpt, {"format": CHECKPOINT_FORMAT, "step": step, "model": model.state_dict(),
+                          "optimizer": optimiser.state_dict(), "history": history, "elapsed_s": elapsed,
+                          "defining": defining})
+
+    from tqdm import tqdm
+
+    bar = tqdm(total=total_steps, initial=step, desc=f"train {config.model}", unit="step",
+               disable=None if progress else True, dynamic_ncols=True)
+    # the next batch is prepared on a thread while this one trains (cv2, numba and the camera model
+    # release the GIL); batches depend only on their step, so this changes no result
+    pool = ThreadPoolExecutor(1)
+    pending = pool.submit(schedule, step) if step < total_steps else None
+    try:
+        while step < total_steps:
+            started = time.perf_counter()
+            x = pending.result().to(device, non_blocking=True)
+            pending = pool.submit(schedule, step + 1) if step + 1 < total_steps else None
+            terms = loss_fn(x, model(x))
+            optimiser.zero_grad(set_to_none=True)
+            terms["total"].backward()
+            nn.utils.clip_grad_norm_(model.parameters(), config.clip)
+            optimiser.step()
+            values = {k: float(v.detach()) for k, v in terms.items()}
+            if not math.isfinite(values["total"]):
+                raise ToolkitError(f"loss is not finite at step {step}: {values}")
+            history.append(values)
+            step += 1
+            elapsed += time.perf_counter() - started
+            bar.update(1)
+            bar.set_postfix({k: f"{v:.3g}" for k, v in values.items()}, refresh=False)
+            if step % config.checkpoint_every == 0 or step == total_steps:
+                save_checkpoint()
+    except KeyboardInterrupt:
+        save_checkpoint()
+        raise
+    finally:
+        bar.close()
+        pool.shutdown(wait=True, cancel_futures=True)
+
+    weights = {k: v.detach().cpu().float().contiguous() for k, v in model.state_dict().items()}
+    blob = save_torch(Path(config.out), weights)
+    card = {
+        "model": config.model,
+        "weights": Path(config.out).name,
+        "weights_sha256": hashlib.sha256(blob).hexdigest(),
+        "weights_bytes": len(blob),
+        "command": config.command(),
+        "data": {**data.describe(), "folders": config.images},
+        "steps": step,
+        "epochs": round(step * config.batch / len(data), 4),
+        "steps_per_epoch": schedule.steps_per_epoch,
+        "batch": config.batch, "crop": config.crop,
+        "batch_crop_source": "given" if not defaults_used else
+        "authors' defaults (CUDA)" if config.device.startswith("cuda") else "CPU defaults chosen by measurement",
+        "optimiser": {"name": "Adam", "lr": config.lr, "weight_decay": config.weight_decay,
+                      "clip_grad_norm": config.clip},
+        "seed": config.seed, "init": config.init or "authors' weights_init: conv weights N(0, 0.02)",
+        "device": config.device, "threads": torch.get_num_threads(),
+        "wall_time_s": round(elapsed, 2),
+        "losses": loss_fn.describe(),
+        "losses_first_step": history[0] if history else None,
+        "losses_final": _mean_terms(history, 10),  # mean of the last ≤ 10 steps (batches differ)
+        "losses_final_window": min(10, len(history)),
+        "semantic_features": loss_fn.describe().get("semantic_features", {"features": None}),
+        "software": {"torch": torch.__version__, "python": platform.python_version()},
+    }
+    atomic_write_text(card_path(config.out), json.dumps(card, indent=2) + "\n")
+    return card
