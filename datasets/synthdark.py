@@ -165,14 +165,16 @@ def lamp_positions(rng: np.random.Generator, roads: list[np.ndarray]) -> np.ndar
 # targets and camera: pure geometry, so the ground truth never needs rendering
 
 
-def car_shape(rng: np.random.Generator, colour: np.ndarray, scale: float = 1.0) -> Shape:
-    length, width = 34 * scale, 15 * scale
+def car_shape(colour: np.ndarray) -> Shape:
+    """A car seen from above, 34×15 px at zoom 1: body, windscreen, roof, rear window."""
+    length, width = 34.0, 15.0
     return Shape(((_rect(length, width), colour), (_rect(length * 0.22, width * 0.8) + (length * 0.18, 0), colour * 0.35),
                   (_rect(length * 0.3, width * 0.78) - (length * 0.08, 0), np.minimum(colour * 1.25 + 20, 255)),
                   (_rect(length * 0.12, width * 0.75) - (length * 0.36, 0), colour * 0.4)))
 
 
-def person_shape(rng: np.random.Generator, colour: np.ndarray) -> Shape:
+def person_shape(colour: np.ndarray) -> Shape:
+    """A walking person seen from above: shoulders, head and two arms."""
     circle = np.stack([np.cos(np.linspace(0, 2 * np.pi, 12, endpoint=False)),
                        np.sin(np.linspace(0, 2 * np.pi, 12, endpoint=False))], axis=1)
     return Shape(((circle * (5.5, 7.5), colour), (circle * 3.0 + (0.5, 0), np.array([60, 90, 130], np.float32)),
@@ -250,11 +252,11 @@ def make_geometry(index: int, seed: int = 0) -> SequenceGeometry:
         start = rng.uniform(0.1, 0.9) * max(total - speeds.sum(), 1)
         lane = 9.0 * (1 if rng.random() < 0.5 else -1)
         xy, heading = _path_along(road, start, speeds, lane)
-        shape = car_shape(rng, colour)
+        shape = car_shape(colour)
         for k in range(int(rng.integers(1, 3))):  # same-colour cars ahead/behind, other lane
             offset = rng.uniform(50, 110) * (1 if k % 2 == 0 else -1)
             d_xy, d_heading = _path_along(road, start + offset, speeds * rng.uniform(0.9, 1.1), -lane if k else lane)
-            distractors.append((d_xy, d_heading, car_shape(rng, colour * rng.uniform(0.9, 1.1))))
+            distractors.append((d_xy, d_heading, car_shape(colour * rng.uniform(0.9, 1.1))))
         # LR: 34×15 px at ≤ 0.5 zoom is < 400 px²; others stay ≥ 400 px² at the zoom's low point (×0.7)
         zoom0 = 0.5 if "LR" in flags else (1.6 if "FM" in flags else rng.uniform(1.3, 1.7))
     else:
@@ -262,11 +264,11 @@ def make_geometry(index: int, seed: int = 0) -> SequenceGeometry:
         speed = rng.uniform(1.0, 2.0)
         heading = rng.uniform(0, 2 * np.pi) + np.cumsum(_smooth_curve(rng, t, 0.06))
         xy = centre + np.cumsum(np.c_[np.cos(heading), np.sin(heading)] * speed, axis=0)
-        shape = person_shape(rng, colour)
+        shape = person_shape(colour)
         for _ in range(int(rng.integers(1, 3))):  # people in the same clothes nearby
             d_heading = heading + rng.uniform(-0.6, 0.6)
             d_xy = xy[0] + rng.uniform(40, 70, 2) * np.where(rng.random(2) < 0.5, -1, 1) + np.cumsum(np.c_[np.cos(d_heading), np.sin(d_heading)] * speed * rng.uniform(0.7, 1.2), axis=0)
-            distractors.append((d_xy, d_heading, person_shape(rng, colour * rng.uniform(0.9, 1.1))))
+            distractors.append((d_xy, d_heading, person_shape(colour * rng.uniform(0.9, 1.1))))
         zoom0 = rng.uniform(0.9, 1.3) if "LR" in flags else rng.uniform(2.6, 3.2)
     # trees beside the path, overlapping 30-60 % of the target's width as it passes: partial occlusion
     heading = np.asarray(heading) * np.ones(frames)
