@@ -48,8 +48,12 @@ from toolkit.io import atomic_write_bytes, atomic_write_text
 
 #: the authors' settings (DarkLighter ``lowlight_train.py``; Zero-DCE's uses batch 8): used on CUDA
 AUTHORS_DEFAULTS = {"batch": 32, "crop": 256}
-#: one DarkLighter step on the 2-core CPU (random-VGG L_sem): 32 × 256² ≈ 25 s, 8 × 128² ≈ 1.6 s
-#: (see the commit that set it); 8 × 128² gives ~2,000 steps an hour
+#: measured on the 2-core development CPU (shared host, fastest of 2 timed steps after a warm-up;
+#: DarkLighter with the random-VGG L_sem): 32 × 256² 26.9 s, 8 × 256² 5.3 s, 16 × 128² 2.7 s,
+#: 8 × 128² 1.5 s, 4 × 128² 2.9 s (small batches lose efficiency); ~10-13 µs per pixel from batch 8
+#: up, so 8 × 128² gives the most optimiser steps (~2,400 an hour) at full per-pixel throughput.
+#: Zero-DCE: 32 × 256² 19.0 s, 8 × 256² 5.6 s. The 128-px crop uses an 8×8 grid of lightness patches
+#: (the generalised centre weight map); pass --crop 256 for the authors' 16×16 grid.
 CPU_DEFAULTS = {"batch": 8, "crop": 128}
 #: multi-exposure stack per normal-light image: the camera model's auto-exposure (mean ≈ 10/255, as
 #: real night UAV frames) times each factor, rendered with sensor noise + JPEG and without either;
