@@ -128,23 +128,62 @@ def track_sequence_group(specs: list[RunSpec], sequence: Sequence,
     on the tracker); each run's enhancer time is still that full enhancement, as if it ran alone.
     ``roi`` and ``patch`` runs go one per group, since their enhancement depends on the tracker.
     """
-    plugins = [build_plugins(spec) for spec in specs]
-    modes = {mode for _, _, mode in plugins}
-    if len(specs) > 1 and (modes != {"frame"} or len({(s.enhancer, _params_key(s)) for s in specs}) > 1):
-        raise AssertionError("only frame-mode runs of one enhancer share a pass")
+    stepper = GroupStepper(specs)
     n = len(sequence)
     if n == 0:
         raise ToolkitError(f"sequence {sequence.name} has no frames")
-    init_box = tuple(float(v) for v in sequence.ground_truth[0])
+    stepper.init_box = tuple(float(v) for v in sequence.ground_truth[0])
     results = [SequenceResult(np.zeros((n, 4)), np.zeros(n), np.zeros(n)) for _ in specs]
-    timed = [_TimedEnhancer(enhancer) for _, enhancer, _ in plugins]
-    for (tracker, _, mode), t in zip(plugins, timed):
-        if mode == "patch":
-            tracker.set_enhancer(t)
-    previous = [init_box] * len(specs)
     for index, frame in enumerate(sequence.frames()):
         if index >= n:
             break
+        for k, step in enumerate(stepper.step(frame, index)):
+            results[k].enhancer_seconds[index] = step.enhancer_seconds
+            results[k].tracker_seconds[index] = step.tracker_seconds
+            results[k].boxes[index] = step.box
+        if on_frame is not None:
+            on_frame()
+    return results
+
+
+@dataclass
+class StepResult:
+    box: tuple  # x, y, w, h
+    enhancer_seconds: float
+    tracker_seconds: float
+    view: Optional[np.ndarray] = None  # what the tracker saw (enhanced in roi/frame mode)
+
+
+class GroupStepper:
+    """The per-frame body of a run: builds the plug-ins of ``specs`` and steps them one frame at a time.
+
+    ``step(frame, 0)`` initialises every tracker on ``init_box``; later indices track. ``toolkit run``
+    (through :func:`track_sequence_group`) and ``toolkit track`` both go through here, so a video and a
+    benchmark sequence with the same frames give the same boxes.
+    """
+
+    def __init__(self, specs: list[RunSpec], init_box=None):
+        self.specs = list(specs)
+        self.plugins = [build_plugins(spec) for spec in self.specs]
+        self.modes = {mode for _, _, mode in self.plugins}
+        if len(self.specs) > 1 and (self.modes != {"frame"}
+                                    or len({(s.enhancer, _params_key(s)) for s in self.specs}) > 1):
+            raise AssertionError("only frame-mode runs of one enhancer share a pass")
+        self.init_box = None if init_box is None else tuple(float(v) for v in init_box)
+        self.timed = [_TimedEnhancer(enhancer) for _, enhancer, _ in self.plugins]
+        for (tracker, _, mode), t in zip(self.plugins, self.timed):
+            if mode == "patch":
+                tracker.set_enhancer(t)
+        self.previous = [self.init_box] * len(self.specs)
+
+    def step(self, frame: np.ndarray, index: int) -> list[StepResult]:
+        init_box = self.init_box
+        if index == 0:
+            if init_box is None:
+                raise ToolkitError("no initial box to start tracking from")
+            self.previous = [init_box] * len(self.specs)
+        plugins, timed, specs, modes, previous = self.plugins, self.timed, self.specs, self.modes, self.previous
+        out = []
         shared, shared_seconds = None, 0.0
         if "frame" in modes:
             start = time.perf_counter()
@@ -169,13 +208,9 @@ def track_sequence_group(specs: list[RunSpec], sequence: Sequence,
             else:
                 box = tracker.track(view)
             elapsed = time.perf_counter() - start
-            results[k].enhancer_seconds[index] = enhancer_seconds + t.seconds
-            results[k].tracker_seconds[index] = elapsed - t.seconds
-            results[k].boxes[index] = box
+            out.append(StepResult(box, enhancer_seconds + t.seconds, elapsed - t.seconds, view))
             previous[k] = tuple(float(v) for v in box)
-        if on_frame is not None:
-            on_frame()
-    return results
+        return out
 
 
 def _params_key(spec: RunSpec) -> str:
