@@ -187,6 +187,36 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--force", action="store_true", help="re-run finished sequences")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
     p.set_defaults(func=cmd_demo)
+
+    p = sub.add_parser("track", formatter_class=_formatter,
+                       help="track one target through a video, camera or image folder (latency per stage)",
+                       description="Initialise the tracker on --init at frame --start and track every later "
+                                   "frame with the same per-frame code as `toolkit run`. Writes boxes.txt, "
+                                   "latency.csv (decode, enhancer, tracker, total ms per frame) and "
+                                   "annotated.mp4 to --out, then prints p50/p95/max latency per stage, the "
+                                   "effective FPS and whether the latency budget held.",
+                       epilog="examples:\n"
+                              "  toolkit track --video night.mp4 --tracker nanotrack --enhancer darklighter "
+                              "--init 310,180,40,60\n"
+                              "  toolkit track --video 0 --tracker csrt --enhancer darklighter --mode frame "
+                              "--init 300,200,50,50 --max-latency-ms 33 --show")
+    p.add_argument("--video", required=True, metavar="PATH|CAMERA_INDEX",
+                   help="a video file, a folder of images (sorted by name) or a camera index (live)")
+    p.add_argument("--tracker", required=True, help="tracker name, see `toolkit list`")
+    p.add_argument("--enhancer", default="identity", help="enhancer name (default: %(default)s)")
+    p.add_argument("--init", required=True, metavar="x,y,w,h", help="the target's box on the start frame")
+    p.add_argument("--mode", choices=["patch", "roi", "frame"],
+                   help="where the enhancer acts (as in `toolkit run`; default: patch if the tracker supports "
+                        "it, else roi)")
+    p.add_argument("--start", type=int, default=0, help="0-based index of the frame to initialise on (default: 0)")
+    p.add_argument("--out", type=Path, help="output folder (default: runs/track/<video>_<tracker>_<enhancer>)")
+    p.add_argument("--show", action="store_true", help="show the annotated frames in a window (needs a display)")
+    p.add_argument("--max-latency-ms", type=float, metavar="L",
+                   help="live sources only: drop frames older than L ms, always processing the newest; also the "
+                        "budget the summary checks (default budget: 33 ms)")
+    p.add_argument("--weights", type=Path, help="tracker weights file")
+    p.add_argument("--enhancer-weights", type=Path, help="enhancer weights file")
+    p.set_defaults(func=cmd_track)
     return parser
 
 
@@ -414,6 +444,24 @@ def cmd_train(args) -> int:
     final = ", ".join(f"{k} {v:.4g}" for k, v in card["losses_final"].items())
     print(f"{card['steps']} steps ({card['epochs']:g} epochs) in {card['wall_time_s']:.0f} s; final losses: {final}")
     print(f"weights: {args.out}  model card: {card_path(args.out)}")
+    return 0
+
+
+def cmd_track(args) -> int:
+    from toolkit.runner import RunSpec
+    from toolkit.track import parse_box, track_video
+
+    init_box = parse_box(args.init)
+    spec = RunSpec(tracker=args.tracker, enhancer=args.enhancer, mode=args.mode,
+                   tracker_params=_weights_param("tracker", args.tracker, args.weights),
+                   enhancer_params=_weights_param("enhancer", args.enhancer, args.enhancer_weights))
+    stem = f"camera{args.video.strip()}" if args.video.strip().isdigit() else (Path(args.video).stem or "video")
+    out = args.out if args.out is not None else DEFAULT_RESULTS / "track" / f"{stem}_{args.tracker}_{args.enhancer}"
+    summary = track_video(args.video, spec, init_box, out, start=args.start, show=args.show,
+                          max_latency_ms=args.max_latency_ms)
+    for line in summary.lines():
+        print(line)
+    print(f"outputs: {out}/boxes.txt, latency.csv, annotated.mp4")
     return 0
 
 

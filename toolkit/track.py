@@ -1,0 +1,344 @@
+"""``toolkit track``: follow one target through a video, a camera or an image folder, live.
+
+The per-frame work is :class:`toolkit.runner.GroupStepper`, the same code ``toolkit run`` uses, so
+the boxes equal ``toolkit run``'s on the same frames, tracker, enhancer and mode. Outputs (in
+``--out``): ``boxes.txt`` (``x,y,w,h`` per tracked frame, from ``--start`` on), ``latency.csv``
+(per frame: decode, enhancer, tracker and total milliseconds) and ``annotated.mp4`` (the box drawn;
+the enhanced view beside the input when an enhancer other than identity is set). Every file is
+written to a temporary name and renamed, so a crash never leaves a half file.
+
+A live source (a camera index) with ``--max-latency-ms`` is read by a background thread; the
+tracker always takes the newest frame, and frames older than the budget that it never reached are
+dropped and counted. Files never drop a frame.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+import threading
+import time
+from collections import deque
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Iterator, Optional
+
+import numpy as np
+
+from toolkit.errors import ToolkitError
+from toolkit.io import atomic_write_text, format_boxes
+
+DEFAULT_BUDGET_MS = 33.0
+STAGES = ("decode", "enhancer", "tracker", "total")
+
+
+def parse_box(text: str) -> tuple[float, float, float, float]:
+    try:
+        values = tuple(float(v) for v in text.split(","))
+    except ValueError:
+        values = ()
+    if len(values) != 4 or not np.isfinite(values).all():
+        raise ToolkitError(f"--init expects x,y,w,h (four numbers), got {text!r}")
+    if values[2] <= 0 or values[3] <= 0:
+        raise ToolkitError(f"--init box needs a positive width and height, got {text!r}")
+    return values  # type: ignore[return-value]
+
+
+def has_display() -> bool:
+    if sys.platform.startswith("linux"):
+        return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
+    return True
+
+
+# -- sources -------------------------------------------------------------------------------------
+class FrameSource:
+    """Frames of a video file, an image folder or a camera; ``frames()`` yields (frame, decode seconds)."""
+
+    live = False
+    dropped = 0
+
+    def frames(self) -> Iterator[tuple[np.ndarray, float]]:
+        raise NotImplementedError
+
+    def close(self) -> None:
+        pass
+
+
+class FolderSource(FrameSource):
+    def __init__(self, folder: Path):
+        from datasets.base import list_images
+
+        self.paths = list_images(folder)
+        if not self.paths:
+            raise ToolkitError("no images in the frame folder", folder)
+
+    def frames(self):
+        from datasets.base import read_image
+
+        for path in self.paths:
+            start = time.perf_counter()
+            frame = read_image(path)
+            yield frame, time.perf_counter() - start
+
+
+class CaptureSource(FrameSource):
+    """A ``cv2.VideoCapture`` (or anything with ``read() -> (ok, frame)`` and ``release()``)."""
+
+    def __init__(self, capture, name: str, live: bool = False, max_latency_ms: Optional[float] = None):
+        self.capture, self.name, self.live = capture, name, live
+        self.max_latency = None if max_latency_ms is None or not live else max_latency_ms / 1000.0
+        self.dropped = 0
+
+    def frames(self):
+        if self.max_latency is not None:
+            yield from self._latest_frames()
+            return
+        while True:
+            start = time.perf_counter()
+            ok, frame = self.capture.read()
+            seconds = time.perf_counter() - start
+            if not ok or frame is None:
+                return
+            yield frame, seconds
+
+    def _latest_frames(self):
+        """A reader thread queues frames with their capture time; take the newest, drop the stale ones."""
+        queue: deque = deque()
+        lock = threading.Condition()
+        stop = threading.Event()
+        finished = []
+
+        def reader():
+            while not stop.is_set():
+                start = time.perf_counter()
+                ok, frame = self.capture.read()
+                seconds = time.perf_counter() - start
+                with lock:
+                    if not ok or frame is None:
+                        finished.append(True)
+                        lock.notify_all()
+                        return
+                    queue.append((time.perf_counter(), frame, seconds))
+                    lock.notify_all()
+
+        thread = threading.Thread(target=reader, daemon=True)
+        thread.start()
+        try:
+            while True:
+                with lock:
+                    while not queue and not finished:
+                        lock.wait(0.5)
+                    if not queue:
+                        return
+                    now = time.perf_counter()
+                    # the newest frame is always processed; older ones are kept only while fresh
+                    while len(queue) > 1 and now - queue[0][0] > self.max_latency:
+                        queue.popleft()
+                        self.dropped += 1
+                    _, frame, seconds = queue.popleft()
+                yield frame, seconds
+        finally:
+            stop.set()
+            thread.join(timeout=2.0)
+
+    def close(self):
+        self.capture.release()
+
+
+def open_source(video: str, max_latency_ms: Optional[float] = None) -> FrameSource:
+    import cv2
+
+    if video.strip().isdigit():
+        capture = cv2.VideoCapture(int(video))
+        if not capture.isOpened():
+            raise ToolkitError(f"cannot open camera {video}")
+        return CaptureSource(capture, f"camera{video}", live=True, max_latency_ms=max_latency_ms)
+    path = Path(video)
+    if path.is_dir():
+        return FolderSource(path)
+    if not path.is_file():
+        raise ToolkitError("video not found", path)
+    capture = cv2.VideoCapture(str(path))
+    if not capture.isOpened():
+        capture.release()
+        raise ToolkitError("cannot read video (not a video file, or its codec is missing)", path)
+    return CaptureSource(capture, path.stem)
+
+
+# -- drawing ---------------------------------------------------------------------------------------
+def draw_box(image: np.ndarray, box, colour=(0, 255, 0)) -> np.ndarray:
+    import cv2
+
+    out = np.ascontiguousarray(image).copy()
+    x, y, w, h = (float(v) for v in box)
+    if np.isfinite([x, y, w, h]).all() and w > 0 and h > 0:
+        cv2.rectangle(out, (int(round(x)), int(round(y))), (int(round(x + w)), int(round(y + h))), colour, 2)
+    return out
+
+
+class AnnotatedWriter:
+    """``annotated.mp4`` written to a hidden temporary name and renamed on ``close``."""
+
+    def __init__(self, path: Path, fps: float):
+        self.path, self.fps = Path(path), fps
+        self.tmp = self.path.with_name(f".{self.path.stem}.tmp{self.path.suffix}")
+        self.writer = None
+
+    def write(self, image: np.ndarray) -> None:
+        import cv2
+
+        if self.writer is None:
+            height, width = image.shape[:2]
+            self.writer = cv2.VideoWriter(str(self.tmp), cv2.VideoWriter_fourcc(*"mp4v"), self.fps, (width, height))
+            if not self.writer.isOpened():
+                raise ToolkitError("cannot write the annotated video (no mp4v encoder in this OpenCV)", self.tmp)
+        self.writer.write(image)
+
+    def close(self, keep: bool = True) -> None:
+        if self.writer is not None:
+            self.writer.release()
+            self.writer = None
+            if keep:
+                os.replace(self.tmp, self.path)
+        if not keep:
+            self.tmp.unlink(missing_ok=True)
+
+
+# -- the loop --------------------------------------------------------------------------------------
+@dataclass
+class TrackSummary:
+    frames: int
+    dropped: int
+    wall_seconds: float
+    latency_ms: dict = field(default_factory=dict)  # stage -> frames array
+    budget_ms: float = DEFAULT_BUDGET_MS
+    live: bool = False
+    out: Optional[Path] = None
+
+    @property
+    def fps(self) -> float:
+        return self.frames / self.wall_seconds if self.wall_seconds > 0 else float("inf")
+
+    def percentiles(self, stage: str) -> tuple[float, float, float]:
+        values = self.latency_ms[stage]
+        if len(values) == 0:
+            return float("nan"), float("nan"), float("nan")
+        return float(np.percentile(values, 50)), float(np.percentile(values, 95)), float(np.max(values))
+
+    @property
+    def over_budget(self) -> int:
+        return int(np.sum(self.latency_ms["total"] > self.budget_ms))
+
+    @property
+    def budget_held(self) -> bool:
+        """Held when the 95th percentile of the total per-frame latency is within the budget."""
+        return self.percentiles("total")[1] <= self.budget_ms
+
+    def lines(self) -> list[str]:
+        out = [f"frames: {self.frames} tracked, {self.dropped} dropped"
+               + ("" if self.live else " (file source: frames are never dropped)")]
+        for stage in STAGES:
+            p50, p95, peak = self.percentiles(stage)
+            out.append(f"{stage:>8}: p50 {p50:7.2f} ms  p95 {p95:7.2f} ms  max {peak:7.2f} ms")
+        out.append(f"effective FPS: {self.fps:.1f} ({self.frames} frames in {self.wall_seconds:.2f} s, "
+                   "drawing and writing included)")
+        p95 = self.percentiles("total")[1]
+        verdict = "held" if self.budget_held else "exceeded"
+        out.append(f"budget {self.budget_ms:g} ms: {verdict} (p95 total {p95:.2f} ms; "
+                   f"{self.over_budget} of {self.frames} frames over)")
+        return out
+
+
+def track_video(video: str, spec, init_box, out: Path, start: int = 0, show: bool = False,
+                max_latency_ms: Optional[float] = None, budget_ms: Optional[float] = None,
+                fps: Optional[float] = None) -> TrackSummary:
+    """Track ``spec`` (a :class:`toolkit.runner.RunSpec`) from ``init_box`` on frame ``start`` of ``video``."""
+    from toolkit.runner import GroupStepper
+
+    if start < 0:
+        raise ToolkitError(f"--start must be 0 or more, got {start}")
+    if max_latency_ms is not None and max_latency_ms <= 0:
+        raise ToolkitError(f"--max-latency-ms must be positive, got {max_latency_ms:g}")
+    if show and not has_display():
+        raise ToolkitError("--show needs a display, and neither DISPLAY nor WAYLAND_DISPLAY is set "
+                           "(drop --show; the annotated video is written to --out)")
+    init_box = tuple(float(v) for v in init_box)
+    stepper = GroupStepper([spec], init_box)  # unknown names or an impossible mode fail before any I/O
+    source = open_source(str(video), max_latency_ms)
+    budget = DEFAULT_BUDGET_MS if budget_ms is None else budget_ms
+    if budget_ms is None and max_latency_ms is not None:
+        budget = max_latency_ms
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    if fps is None:
+        fps = 30.0
+        capture = getattr(source, "capture", None)
+        if capture is not None:
+            import cv2
+
+            reported = capture.get(cv2.CAP_PROP_FPS)
+            if reported and np.isfinite(reported) and 1 <= reported <= 240:
+                fps = float(reported)
+    writer = AnnotatedWriter(out / "annotated.mp4", fps)
+    side_by_side = spec.enhancer != "identity"
+    display_enhancer = None
+    if side_by_side and stepper.plugins[0][2] == "patch":
+        display_enhancer = stepper.plugins[0][1]  # the tracker only enhances its crops: enhance for display
+    boxes, rows = [], []
+    keep = False
+    began = None
+    try:
+        import cv2
+
+        index = -1
+        frames = source.frames()
+        while True:
+            t0 = time.perf_counter()
+            try:
+                frame, decode_seconds = next(frames)
+            except StopIteration:
+                break
+            index += 1
+            if index < start:
+                continue
+            if began is None:
+                began = t0
+                height, width = frame.shape[:2]
+                x, y, w, h = init_box
+                if x >= width or y >= height or x + w <= 0 or y + h <= 0:
+                    raise ToolkitError(f"--init box {x:g},{y:g},{w:g},{h:g} lies outside the "
+                                       f"{width}×{height} frame")
+            step = stepper.step(frame, index - start)[0]
+            total = decode_seconds + step.enhancer_seconds + step.tracker_seconds
+            box = tuple(float(v) for v in step.box)
+            boxes.append(box)
+            rows.append((index, decode_seconds * 1e3, step.enhancer_seconds * 1e3, step.tracker_seconds * 1e3,
+                         total * 1e3))
+            image = draw_box(frame, box)
+            if side_by_side:
+                view = display_enhancer(frame) if display_enhancer is not None else step.view
+                image = np.concatenate([image, draw_box(view, box)], axis=1)
+            writer.write(image)
+            if show:
+                cv2.imshow("toolkit track", image)
+                if cv2.waitKey(1) & 0xFF in (27, ord("q")):
+                    break
+        if not boxes:
+            raise ToolkitError(f"the source has no frame {start} to start from (it has {index + 1} frames)",
+                               None if str(video).isdigit() else video)
+        keep = True
+    finally:
+        wall = time.perf_counter() - began if began is not None else 0.0
+        writer.close(keep=keep)
+        source.close()
+        if show:
+            import cv2
+
+            cv2.destroyAllWindows()
+    atomic_write_text(out / "boxes.txt", format_boxes(np.asarray(boxes)))
+    atomic_write_text(out / "latency.csv", "frame,decode_ms,enhancer_ms,tracker_ms,total_ms\n" + "".join(
+        f"{i},{d:.4f},{e:.4f},{t:.4f},{s:.4f}\n" for i, d, e, t, s in rows))
+    table = np.asarray([r[1:] for r in rows], dtype=float)
+    return TrackSummary(frames=len(boxes), dropped=source.dropped, wall_seconds=wall,
+                        latency_ms={stage: table[:, k] for k, stage in enumerate(STAGES)},
+                        budget_ms=budget, live=source.live, out=out)
