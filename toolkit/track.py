@@ -269,6 +269,7 @@ def track_video(video: str, spec, init_box, out: Path, start: int = 0, show: boo
     if budget_ms is None and max_latency_ms is not None:
         budget = max_latency_ms
     out = Path(out)
+    created = not out.exists()
     out.mkdir(parents=True, exist_ok=True)
     if fps is None:
         fps = 30.0
@@ -331,6 +332,8 @@ def track_video(video: str, spec, init_box, out: Path, start: int = 0, show: boo
         wall = time.perf_counter() - began if began is not None else 0.0
         writer.close(keep=keep)
         source.close()
+        if not keep and created and not any(out.iterdir()):
+            out.rmdir()  # a run that failed leaves no empty --out folder behind
         if show:
             import cv2
 

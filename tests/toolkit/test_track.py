@@ -169,6 +169,7 @@ def test_bad_input_is_one_line_error(person11, tmp_path, capsys, video, init, me
     assert track(source, "csrt", "identity", "frame", init, tmp_path / "out", *extra) == 2
     err = capsys.readouterr().err.strip()
     assert message in err and "\n" not in err
+    assert not (tmp_path / "out").exists()  # a failed run leaves no empty output folder
 
 
 class FakeCamera:
