@@ -21,6 +21,7 @@ from torch import nn
 from enhancers.base import Enhancer
 from toolkit.errors import ToolkitError
 
+BACKENDS = ("torch", "onnxruntime")  # who estimates the maps; the iterations stay in torch
 DENORMAL_FLUSH = 1e-30  # the released checkpoints hold ~20 K denormal weights (dead filters)
 SHARED_REFERENCE = Path(__file__).resolve().parents[2] / "shared" / "reference"
 
@@ -92,14 +93,19 @@ class LearnedEnhancer(Enhancer):
     ``self.model`` is the faithful network (the authors' state-dict keys, for loading and training);
     ``enhance``/``enhance_tensor`` estimate the maps with ``self.fast``, a pruned and fused copy built
     from it at load time (:class:`FastConvGraph`), unless ``fast=False``. The model supplies
-    ``conv_graph()``, ``map_outputs`` and ``maps_from_outputs(*outputs)``.
+    ``conv_graph()``, ``map_outputs``, ``map_names`` and ``maps_from_outputs(*outputs)``.
+
+    ``backend="onnxruntime"`` estimates the maps with onnxruntime instead, on ``onnx_model`` (a file
+    from ``toolkit export --dynamic-size``) or on an export of these weights made once in the cache
+    (:mod:`enhancers.export`); upsampling and the iterations stay in torch.
     """
 
     learned = True
     model_class: type[nn.Module]
 
     def __init__(self, weights: Optional[str] = None, device: str = "cpu", map_size: Optional[int] = 320,
-                 flush_denormals: bool = True, fast: bool = True):
+                 flush_denormals: bool = True, fast: bool = True, backend: str = "torch",
+                 onnx_model: Optional[str] = None):
         super().__init__(device)
         self.weights = weights or self.default_weights()
         if self.weights is None:
@@ -109,6 +115,18 @@ class LearnedEnhancer(Enhancer):
         self.flushed_weights = load_weights(self.model, self.weights, flush_denormals)
         self.model.eval().to(device)
         self.fast = FastConvGraph(self.model.conv_graph(), self.model.map_outputs).to(device) if fast else None
+        if backend not in BACKENDS:
+            raise ToolkitError(f"{self.name}: unknown backend {backend!r}; choose one of {', '.join(BACKENDS)}")
+        if onnx_model and backend != "onnxruntime":
+            raise ToolkitError(f"{self.name}: an ONNX model needs backend onnxruntime")
+        self.backend = backend
+        self.onnx_maps = None
+        if backend == "onnxruntime":
+            from enhancers.export import OnnxRuntimeMaps
+
+            if self.fast is None and not onnx_model:
+                raise ToolkitError(f"{self.name}: backend onnxruntime exports the pruned path (fast=True)")
+            self.onnx_maps = OnnxRuntimeMaps(self, onnx_model)
 
     @classmethod
     def default_weights(cls) -> Optional[str]:
@@ -119,7 +137,9 @@ class LearnedEnhancer(Enhancer):
         return (True, "") if cls.default_weights() else (False, "no weights found (--enhancer-weights)")
 
     def maps(self, x: torch.Tensor) -> tuple:
-        """The model's maps for ``x``, from the fast path when there is one."""
+        """The model's maps for ``x``: onnxruntime's, else the fast path's when there is one."""
+        if self.onnx_maps is not None:
+            return self.onnx_maps(x)
         if self.fast is None:
             return self.model.maps(x)
         return self.model.maps_from_outputs(*self.fast(x))
@@ -258,8 +278,9 @@ class FastConvGraph(nn.Module):
     def _weights(self, k: int) -> list[torch.Tensor]:
         return [getattr(self, f"w{k}_{j}") for j in range(len(self.steps[k][2]))]
 
-    def forward(self, x: torch.Tensor) -> list[torch.Tensor]:
-        use_onednn = self.oneDNN and x.device.type == "cpu" and x.dtype == torch.float32 \
+    def forward(self, x: torch.Tensor, portable: bool = False) -> list[torch.Tensor]:
+        """The map outputs; ``portable`` uses only standard operators (``F.conv2d``, for ONNX export)."""
+        use_onednn = self.oneDNN and not portable and x.device.type == "cpu" and x.dtype == torch.float32 \
             and not torch.is_grad_enabled()
         values = {"x": x.contiguous(memory_format=torch.channels_last) if use_onednn else x}
         for k, (names, widths, ins, _, _, act) in enumerate(self.steps):

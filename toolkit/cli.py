@@ -25,6 +25,17 @@ def _csv(value: str) -> list[str]:
     return items
 
 
+def _size(value: str) -> tuple[int, int]:
+    parts = value.lower().replace(",", "x").split("x")
+    try:
+        height, width = (int(parts[0]), int(parts[-1])) if len(parts) in (1, 2) else (0, 0)
+    except ValueError:
+        height = width = 0
+    if height < 1 or width < 1:
+        raise argparse.ArgumentTypeError(f"expected HxW or N with positive integers, got {value!r}")
+    return height, width
+
+
 def _float_pair(value: str) -> tuple[float, float]:
     try:
         low, high = (float(v) for v in value.split(","))
@@ -106,8 +117,30 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("inputs", nargs="+", type=Path, metavar="INPUT", help="image files or folders")
     p.add_argument("--enhancer", required=True, help="enhancer name, see `toolkit list enhancers`")
     p.add_argument("--weights", type=Path, help="enhancer weights file")
+    p.add_argument("--backend", choices=["torch", "onnxruntime"], default="torch",
+                   help="learned enhancers: who estimates the maps (default: %(default)s)")
     p.add_argument("--out", type=Path, required=True, help="output folder")
     p.set_defaults(func=cmd_enhance)
+
+    p = sub.add_parser("export", formatter_class=_formatter, help="export DarkLighter or Zero-DCE to ONNX",
+                       description="Write the enhancer's inference graph as an ONNX model: the pruned, "
+                                   "denormal-flushed convolutions, the maps and the eight iterations. Input "
+                                   "'image' is float32 1×3×H×W RGB/255; outputs are 'enhanced' (clamped to "
+                                   "[0, 1]) and the maps ('gains', 'noise' or 'curves'). Static H×W (--size) "
+                                   "unless --dynamic-size. Run it with onnxruntime, or build a TensorRT "
+                                   "engine from it (see the README); --enhancer-backend onnxruntime in `run` "
+                                   "and `track` uses the same graph.",
+                       epilog="example:\n  toolkit export --enhancer darklighter --format onnx --out dl.onnx "
+                              "--dynamic-size")
+    p.add_argument("--enhancer", required=True, choices=["darklighter", "zerodce"], help="which enhancer")
+    p.add_argument("--format", choices=["onnx"], default="onnx", help="model format (default: %(default)s)")
+    p.add_argument("--out", type=Path, required=True, metavar="FILE", help="ONNX file to write")
+    p.add_argument("--weights", type=Path, help="enhancer weights (default: the enhancer's default weights)")
+    p.add_argument("--size", type=_size, default=(255, 255), metavar="HxW",
+                   help="static input height and width (default: 255x255)")
+    p.add_argument("--dynamic-size", action="store_true", help="symbolic batch, height and width")
+    p.add_argument("--opset", type=int, default=17, help="ONNX opset (default: %(default)s)")
+    p.set_defaults(func=cmd_export)
 
     p = sub.add_parser("darken", formatter_class=_formatter, help="write a night version of a normal-light dataset",
                        description="Render every sequence of a normal-light dataset through the project's night "
@@ -216,6 +249,8 @@ def build_parser() -> argparse.ArgumentParser:
                         "budget the summary checks (default budget: 33 ms)")
     p.add_argument("--weights", type=Path, help="tracker weights file")
     p.add_argument("--enhancer-weights", type=Path, help="enhancer weights file")
+    p.add_argument("--enhancer-backend", choices=["torch", "onnxruntime"], default="torch",
+                   help="learned enhancers: who estimates the maps (default: %(default)s)")
     p.set_defaults(func=cmd_track)
     return parser
 
@@ -235,6 +270,8 @@ def add_run_arguments(p: argparse.ArgumentParser) -> None:
                         "supports it, else roi")
     p.add_argument("--weights", type=Path, help="tracker weights file")
     p.add_argument("--enhancer-weights", type=Path, help="enhancer weights file")
+    p.add_argument("--enhancer-backend", choices=["torch", "onnxruntime"], default="torch",
+                   help="learned enhancers: who estimates the maps (default: %(default)s)")
     p.add_argument("--name", help="run folder name (default: <tracker>_<enhancer>; one combination only)")
     p.add_argument("--force", action="store_true", help="re-run sequences that already have results")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
@@ -246,23 +283,36 @@ def load_dataset(name: str, root: Optional[Path]):
     return create_dataset(name, root=root) if root is not None else create_dataset(name)
 
 
-def _weights_param(kind: str, name: str, path: Optional[Path]) -> dict:
-    if path is None:
-        return {}
+def _accepts(kind: str, name: str, param: str) -> bool:
     import inspect
 
     from toolkit.registry import ENHANCERS, TRACKERS
 
-    if not path.is_file():
-        raise ToolkitError(f"{kind} weights file not found", path)
     registry = TRACKERS if kind == "tracker" else ENHANCERS
     try:
-        params = inspect.signature(registry.get(name).factory).parameters
+        return param in inspect.signature(registry.get(name).factory).parameters
     except (TypeError, ValueError):
-        params = {"weights": None}
-    if "weights" not in params:
+        return True
+
+
+def _weights_param(kind: str, name: str, path: Optional[Path]) -> dict:
+    if path is None:
+        return {}
+    if not path.is_file():
+        raise ToolkitError(f"{kind} weights file not found", path)
+    if not _accepts(kind, name, "weights"):
         raise ToolkitError(f"{kind} {name} has no learned weights: --{'weights' if kind == 'tracker' else 'enhancer-weights'} does not apply")
     return {"weights": str(path)}
+
+
+def _enhancer_params(name: str, weights: Optional[Path], backend: Optional[str], flag: str) -> dict:
+    """Keyword parameters for enhancer ``name`` from the weights and backend options."""
+    params = _weights_param("enhancer", name, weights)
+    if backend is not None and backend != "torch":
+        if not _accepts("enhancer", name, "backend"):
+            raise ToolkitError(f"enhancer {name} has no exported model: {flag} applies to darklighter and zerodce")
+        params["backend"] = backend
+    return params
 
 
 def specs_from_args(args) -> list:
@@ -272,7 +322,8 @@ def specs_from_args(args) -> list:
         raise ToolkitError("--name needs exactly one tracker and one enhancer")
     return [RunSpec(tracker=t, enhancer=e, mode=args.mode, name=args.name,
                     tracker_params=_weights_param("tracker", t, args.weights),
-                    enhancer_params=_weights_param("enhancer", e, args.enhancer_weights))
+                    enhancer_params=_enhancer_params(e, args.enhancer_weights, args.enhancer_backend,
+                                                     "--enhancer-backend"))
             for t in args.tracker for e in args.enhancer]
 
 
@@ -415,13 +466,27 @@ def cmd_enhance(args) -> int:
     clash = sorted({s for s in stems if stems.count(s) > 1})
     if clash:
         raise ToolkitError(f"several inputs would write {clash[0]}.png; enhance them into separate folders")
-    enhancer = create_enhancer(args.enhancer, **_weights_param("enhancer", args.enhancer, args.weights))
+    enhancer = create_enhancer(args.enhancer, **_enhancer_params(args.enhancer, args.weights, args.backend,
+                                                                 "--backend"))
     for path in tqdm(files, desc=args.enhancer, unit="image", disable=None):
         ok, png = cv2.imencode(".png", enhancer(read_image(path)))
         if not ok:
             raise ToolkitError("PNG encoding failed", path)
         atomic_write_bytes(args.out / f"{path.stem}.png", png.tobytes())
     print(f"{len(files)} images written to {args.out}")
+    return 0
+
+
+def cmd_export(args) -> int:
+    from enhancers.export import export_onnx, output_names
+    from toolkit.registry import create_enhancer
+
+    enhancer = create_enhancer(args.enhancer, **_weights_param("enhancer", args.enhancer, args.weights))
+    path = export_onnx(enhancer, args.out, None if args.dynamic_size else args.size, args.opset)
+    size = "dynamic batch×3×H×W" if args.dynamic_size else f"1×3×{args.size[0]}×{args.size[1]}"
+    print(f"{path}: {path.stat().st_size / 1024:.0f} KiB, opset {args.opset}, input image {size}, outputs "
+          f"{', '.join(output_names(enhancer))}; weights {enhancer.weights} ({enhancer.flushed_weights} denormals "
+          f"flushed, {enhancer.fast.macs_per_pixel:,} of {enhancer.fast.full_macs_per_pixel:,} MAC/px after pruning)")
     return 0
 
 
@@ -454,7 +519,8 @@ def cmd_track(args) -> int:
     init_box = parse_box(args.init)
     spec = RunSpec(tracker=args.tracker, enhancer=args.enhancer, mode=args.mode,
                    tracker_params=_weights_param("tracker", args.tracker, args.weights),
-                   enhancer_params=_weights_param("enhancer", args.enhancer, args.enhancer_weights))
+                   enhancer_params=_enhancer_params(args.enhancer, args.enhancer_weights,
+                                                    args.enhancer_backend, "--enhancer-backend"))
     stem = f"camera{args.video.strip()}" if args.video.strip().isdigit() else (Path(args.video).stem or "video")
     out = args.out if args.out is not None else DEFAULT_RESULTS / "track" / f"{stem}_{args.tracker}_{args.enhancer}"
     summary = track_video(args.video, spec, init_box, out, start=args.start, show=args.show,

@@ -41,6 +41,7 @@ class MENet(nn.Module):
         self.e_conv8 = nn.Conv2d(2 * width, ITERATIONS, 3, 1, 1)
 
     map_outputs = ("e_conv7", "e_conv8")
+    map_names = ("gains", "noise")
 
     def conv_graph(self) -> list:
         """The layers as ``(name, conv, inputs, activation)`` for :class:`enhancers.learned.FastConvGraph`."""

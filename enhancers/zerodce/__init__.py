@@ -33,6 +33,7 @@ class DCENet(nn.Module):
         self.e_conv7 = nn.Conv2d(2 * width, 3 * ITERATIONS, 3, 1, 1)
 
     map_outputs = ("e_conv7",)
+    map_names = ("curves",)
 
     def conv_graph(self) -> list:
         """The layers as ``(name, conv, inputs, activation)`` for :class:`enhancers.learned.FastConvGraph`."""
