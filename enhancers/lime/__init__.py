@@ -23,6 +23,7 @@ system already lies within [min T̂, max T̂], being a weighted average); R is c
 from __future__ import annotations
 
 import cv2
+import numba as nb
 import numpy as np
 
 from enhancers.base import Enhancer
@@ -37,6 +38,27 @@ def _bm3d_available() -> bool:
         return True
     except (AttributeError, cv2.error):
         return False
+
+
+@nb.njit(cache=True)
+def _max_rgb(bgr):  # T̂ = max over channels / 255, one pass (numpy's max + astype + divide take three)
+    out = np.empty(bgr.shape[:2], np.float64)
+    for i in range(bgr.shape[0]):
+        for j in range(bgr.shape[1]):
+            out[i, j] = max(bgr[i, j, 0], bgr[i, j, 1], bgr[i, j, 2]) / 255.0
+    return out
+
+
+@nb.njit(cache=True)
+def _recompose(bgr, t, floor, gamma):  # round(clip(S / max(T, floor)^γ, 0, 1) · 255), the same operations
+    out = np.empty_like(bgr)
+    for i in range(bgr.shape[0]):
+        for j in range(bgr.shape[1]):
+            tg = max(t[i, j], floor) ** gamma
+            for c in range(3):
+                r = min(max(bgr[i, j, c] / 255.0 / tg, 0.0), 1.0)
+                out[i, j, c] = np.uint8(np.rint(r * 255.0))
+    return out
 
 
 @register_enhancer("lime")
@@ -77,10 +99,12 @@ class LIME(Enhancer):
 
     def illumination(self, bgr: np.ndarray) -> np.ndarray:
         """The refined illumination T (before floor and gamma), float64 H×W."""
-        t_hat = bgr.max(axis=2).astype(np.float64) / 255.0
+        t_hat = _max_rgb(np.ascontiguousarray(bgr))
         return refine_illumination(t_hat, self.alpha, self.strategy, self.eps, self.sigma, self.solver)
 
     def enhance(self, bgr: np.ndarray) -> np.ndarray:
+        if not self.denoise:
+            return _recompose(np.ascontiguousarray(bgr), self.illumination(bgr), self.floor, self.gamma)
         t = np.maximum(self.illumination(bgr), self.floor) ** self.gamma
         r = np.clip(bgr.astype(np.float64) / 255.0 / t[..., None], 0.0, 1.0)
         if self.denoise:
