@@ -219,6 +219,12 @@ class TrackSummary:
     def fps(self) -> float:
         return self.frames / self.wall_seconds if self.wall_seconds > 0 else float("inf")
 
+    @property
+    def pipeline_fps(self) -> float:
+        """Frames per second of decode + enhancer + tracker alone (no drawing, video writing or display)."""
+        total = float(np.sum(self.latency_ms["total"])) / 1e3
+        return self.frames / total if total > 0 else float("inf")
+
     def percentiles(self, stage: str) -> tuple[float, float, float]:
         values = self.latency_ms[stage]
         if len(values) == 0:
@@ -241,7 +247,8 @@ class TrackSummary:
             p50, p95, peak = self.percentiles(stage)
             out.append(f"{stage:>8}: p50 {p50:7.2f} ms  p95 {p95:7.2f} ms  max {peak:7.2f} ms")
         out.append(f"effective FPS: {self.fps:.1f} ({self.frames} frames in {self.wall_seconds:.2f} s, "
-                   "drawing and writing included)")
+                   "drawing and writing included); pipeline FPS: "
+                   f"{self.pipeline_fps:.1f} (decode + enhancer + tracker only)")
         p95 = self.percentiles("total")[1]
         verdict = "held" if self.budget_held else "exceeded"
         out.append(f"budget {self.budget_ms:g} ms: {verdict} (p95 total {p95:.2f} ms; "

@@ -137,6 +137,23 @@ def test_boxes_on_darkened_video_equal_toolkit_run(night, tmp_path, capsys, trac
     capsys.readouterr()
 
 
+def test_onnxruntime_backend_tracks_like_run_and_like_torch(night, tmp_path, capsys):
+    from toolkit.registry import create_dataset
+
+    init = box_arg(night["gt"][0])
+    assert track(night["frames_dir"], "nanotrack", "darklighter", "patch", init, tmp_path / "ort",
+                 "--enhancer-backend", "onnxruntime") == 0
+    assert "pipeline FPS" in capsys.readouterr().out
+    ours = read_boxes(tmp_path / "ort" / "boxes.txt")
+    dataset = create_dataset("uavdark135", root=night["root"]).select(["S0601"])
+    specs = [RunSpec("nanotrack", "darklighter", mode="patch", name=name, enhancer_params=params)
+             for name, params in (("ort", {"backend": "onnxruntime"}), ("torch", {}))]
+    folders = run(dataset, specs, tmp_path / "run", progress=False)
+    assert np.array_equal(ours, read_boxes(folders["ort"] / "S0601.txt"))
+    # the maps differ from torch's by float rounding only: the boxes stay within a pixel
+    assert np.abs(ours - read_boxes(folders["torch"] / "S0601.txt")).max() < 1.0
+
+
 def test_start_skips_earlier_frames(night, tmp_path, capsys):
     init = box_arg(night["gt"][5])
     assert track(night["frames_dir"], "kcf", "identity", "roi", init, tmp_path, "--start", "5") == 0
