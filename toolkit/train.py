@@ -57,7 +57,12 @@ AUTHORS_DEFAULTS = {"batch": 32, "crop": 256}
 CPU_DEFAULTS = {"batch": 8, "crop": 128}
 #: multi-exposure stack per normal-light image: the camera model's auto-exposure (mean ≈ 10/255, as
 #: real night UAV frames) times each factor, rendered with sensor noise + JPEG and without either;
-#: plus the normal-light image itself (SICE stacks also hold well-exposed shots)
+#: plus the normal-light image itself (SICE stacks also hold well-exposed shots). The light is neutral
+#: and lamp-free (:data:`EXPOSURE_LIGHT`): SICE's stacks are exposure brackets of ordinary scenes, and
+#: with the night model's orange light DarkLighter's colour loss (which grows with the gain, its maps
+#: being shared by the three channels) stalls the brightening — measured: its lightness term went
+#: from 6.5 to only 5.7 in 400 steps while the colour term doubled.
+EXPOSURE_LIGHT = {"ambient_colour": (1.0, 1.0, 1.0), "lamp_count": 0}
 EXPOSURE_FACTORS = (0.5, 1.0, 2.0, 4.0, 8.0)
 IMAGE_CACHE_BYTES = 2 << 30
 CHECKPOINT_FORMAT = "toolkit-train-checkpoint/1"
@@ -215,7 +220,7 @@ class TrainingImages:
 
         self.files = find_images(folders)
         self.crop = crop
-        self.camera = NightCamera()
+        self.camera = replace(NightCamera(), **EXPOSURE_LIGHT)
         self.variants = [Variant()]
         if synthesize_exposures:
             self.variants = [Variant(f, noisy) for f in EXPOSURE_FACTORS for noisy in (True, False)] + [Variant()]

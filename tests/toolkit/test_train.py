@@ -132,6 +132,8 @@ def test_synthesized_exposure_stacks(day_frames, tmp_path):
     # auto-exposure ≈ 10/255 at ×1; brighter with the factor, the original brightest
     assert means["x0.5"] < means["x1"] < means["x4"] < means["x8"] < means["original"]
     assert 0.01 < means["x1"] < 0.08
+    x4 = data.sample(labels.index("x4-clean"), np.random.default_rng(3)).reshape(3, -1).mean(1)
+    assert x4.max() / x4.min() < 1.5  # neutral light, as SICE's brackets: not the night model's orange
     clean = data.sample(1, np.random.default_rng(2)) * 255  # x0.5 without noise: smoother
     noisy = data.sample(0, np.random.default_rng(2)) * 255
     assert np.abs(np.diff(noisy, axis=-1)).mean() > np.abs(np.diff(clean, axis=-1)).mean()
