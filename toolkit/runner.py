@@ -7,6 +7,10 @@ crops; ``roi``: the runner enhances a square window of side k·√(w·h) around 
 ``x,y,w,h`` rows) and ``<seq>_time.txt`` (enhancer and tracker seconds per frame), each atomically,
 so an interrupted run resumes where it stopped. Workers are separate processes; each job builds
 its own tracker and enhancer from names and parameters, so results do not depend on ``--workers``.
+
+:func:`run` = :func:`plan_run` (checks, run.json, the jobs left after resuming) + an executor that
+runs the jobs (:class:`LocalExecutor` here, :class:`toolkit.ray_executor.RayExecutor` on Ray) + this
+process writing every result file as each job comes back.
 """
 
 from __future__ import annotations
@@ -262,15 +266,24 @@ def _remove_stale_temporaries(folder: Path) -> None:
         tmp.unlink(missing_ok=True)
 
 
+#: read by torch, MKL, OpenBLAS and numba when they load; set before any of them is imported
+THREAD_VARIABLES = ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS", "NUMBA_NUM_THREADS")
+
+
 def _init_worker() -> None:
     """One sequence per process: threads would only fight over the cores (torch reads these at import)."""
+    set_thread_count(1)
+
+
+def set_thread_count(threads: int) -> None:
+    """Let every numeric library in this process use ``threads`` threads (call before torch/numba load)."""
     import os
 
     import cv2
 
-    for variable in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS", "NUMBA_NUM_THREADS"):
-        os.environ[variable] = "1"
-    cv2.setNumThreads(1)
+    for variable in THREAD_VARIABLES:
+        os.environ[variable] = str(threads)
+    cv2.setNumThreads(threads)
 
 
 def _job(specs: list[RunSpec], sequence: Sequence) -> tuple[str, list[SequenceResult]]:
@@ -282,70 +295,218 @@ def check_spec(spec: RunSpec) -> str:
     return build_plugins(spec)[2]
 
 
-def run(dataset: Dataset, specs: list[RunSpec], results: Path, workers: int = 1, force: bool = False,
-        progress: bool = True) -> dict[str, Path]:
-    """Run every spec on every sequence of ``dataset``; return {run name: result folder}."""
-    from tqdm import tqdm
+# -- planning ----------------------------------------------------------------------------------------
+@dataclass
+class Job:
+    """One unit of work: the runs of one group still to do on one sequence (one process or Ray task)."""
 
+    sequence: Sequence
+    specs: list[RunSpec]
+
+    @property
+    def frames(self) -> int:
+        """Frames tracked, counted once per run (a shared frame-mode pass counts once for each tracker)."""
+        return len(self.sequence) * len(self.specs)
+
+
+@dataclass
+class JobFailure:
+    sequence: str
+    runs: list[str]
+    error: str
+
+    def __str__(self) -> str:
+        return f"{self.sequence} ({', '.join(self.runs)}): {self.error}"
+
+
+@dataclass
+class Plan:
+    """What a run will do: result folders (with run.json written), the jobs left, what was already done."""
+
+    dataset: Dataset
+    specs: list[RunSpec]
+    modes: dict[str, str]  # run name → integration mode
+    folders: dict[str, Path]
+    groups: list[tuple[list[RunSpec], list[Job]]]  # runs sharing a pass, and their jobs in dataset order
+    skipped: int  # (run, sequence) pairs finished by an earlier run
+    #: run name → {"tracker"/"enhancer": the weights file or folder the plug-in loaded}, explicit or
+    #: found by default; an executor without a shared file system ships these to its workers
+    weights: dict[str, dict[str, str]]
+
+    @property
+    def jobs(self) -> list[Job]:
+        return [job for _, jobs in self.groups for job in jobs]
+
+    @property
+    def frames(self) -> int:
+        return sum(job.frames for job in self.jobs)
+
+    def describe_done(self) -> str:
+        return f" ({self.skipped} done)" if self.skipped else ""
+
+
+def _loaded_weights(plugin, params: dict) -> Optional[str]:
+    """The weights path a plug-in loaded (its ``weights`` attribute), if it is a file or folder here."""
+    path = params.get("weights") or getattr(plugin, "weights", None)
+    if isinstance(path, (str, Path)) and Path(path).exists():
+        return str(path)
+    return None
+
+
+def plan_run(dataset: Dataset, specs: list[RunSpec], results: Path, force: bool = False, workers: int = 1,
+             progress: bool = True) -> Plan:
+    """Check every spec, prepare the frames, write run.json, and list the jobs still to do."""
     names = [s.run_name for s in specs]
     if len(set(names)) != len(names):
         raise ToolkitError(f"two runs would write to the same folder: {names}")
-    modes = [check_spec(spec) for spec in specs]
+    modes, weights = {}, {}
+    for spec in specs:  # fail fast, before any work, on unknown names, bad parameters or an impossible mode
+        tracker, enhancer, mode = build_plugins(spec)
+        modes[spec.run_name] = mode
+        found = {"tracker": _loaded_weights(tracker, spec.tracker_params),
+                 "enhancer": _loaded_weights(enhancer, spec.enhancer_params)}
+        weights[spec.run_name] = {kind: path for kind, path in found.items() if path}
     dataset.prepare(workers=workers, progress=progress)
-    mode_of = {spec.run_name: mode for spec, mode in zip(specs, modes)}
-    folders = {}
-    plan = []  # (group, [(sequence, runs of the group still to do on it)])
-    for group in group_specs(specs, modes):
+    folders, groups, skipped = {}, [], 0
+    for group in group_specs(specs, [modes[s.run_name] for s in specs]):
         for spec in group:
             folder = run_dir(results, dataset, spec)
             folder.mkdir(parents=True, exist_ok=True)
             _remove_stale_temporaries(folder)
-            write_run_metadata(folder, dataset, spec, mode_of[spec.run_name])
+            write_run_metadata(folder, dataset, spec, modes[spec.run_name])
             folders[spec.run_name] = folder
-        todo = []
+        jobs = []
         for sequence in dataset:
             pending = [spec for spec in group if force or not is_finished(folders[spec.run_name], sequence)]
+            skipped += len(group) - len(pending)
             if pending:
-                todo.append((sequence, pending))
-        plan.append((group, todo))
+                jobs.append(Job(sequence, pending))
+        groups.append((group, jobs))
+    return Plan(dataset, list(specs), modes, folders, groups, skipped, weights)
 
-    def describe(runs: list[RunSpec], todo: list) -> tuple[int, str]:
-        done = len(dataset) * len(runs) - sum(len(pending) for _, pending in todo)
-        return sum(len(seq) * len(pending) for seq, pending in todo), (f" ({done} done)" if done else "")
 
-    if workers <= 1:
-        for group, todo in plan:
-            total, done = describe(group, todo)
-            desc = " + ".join(s.run_name for s in group) + done
-            with tqdm(total=total, desc=desc, unit="frame", disable=None if progress else True, leave=True) as bar:
-                for sequence, pending in todo:
-                    outputs = track_sequence_group(pending, sequence, on_frame=lambda k=len(pending): bar.update(k))
-                    for spec, result in zip(pending, outputs):
-                        write_result(folders[spec.run_name], sequence, result)
-    else:  # one pool for every run: workers start once, and short runs fill the gaps of long ones
-        jobs = sorted((job for _, todo in plan for job in todo), key=lambda job: -len(job[0]) * len(job[1]))
-        total, done = describe(specs, jobs)
-        with tqdm(total=total, desc=f"{len(specs)} run(s), {workers} workers{done}", unit="frame",
-                  disable=None if progress else True, leave=True) as bar:
-            _run_parallel(jobs, folders, workers, bar)
+# -- accounting --------------------------------------------------------------------------------------
+@dataclass
+class RunSummary:
+    """Counts in (run, sequence) pairs; frames counted once per run, as the progress bar does."""
+
+    executor: str
+    done: int
+    skipped: int
+    failed: int
+    frames: int
+    seconds: float
+    failures: list[JobFailure] = field(default_factory=list)
+
+    def line(self) -> str:
+        rate = f", {self.frames / self.seconds:,.1f} frames/s" if self.seconds > 0 and self.frames else ""
+        return (f"{self.done} done, {self.skipped} skipped, {self.failed} failed (run × sequence); "
+                f"{self.frames:,} frames in {self.seconds:.1f} s{rate} [{self.executor}]")
+
+
+class RunFolders(dict):
+    """{run name: result folder}, as :func:`run` always returned, plus the run's :class:`RunSummary`."""
+
+    summary: Optional[RunSummary] = None
+
+
+class JobsFailed(ToolkitError):
+    """Some jobs failed after every retry; the others finished and their results are written."""
+
+    def __init__(self, summary: RunSummary, folders: RunFolders):
+        self.summary, self.folders = summary, folders
+        shown = "; ".join(str(f) for f in summary.failures[:3])
+        more = f"; and {len(summary.failures) - 3} more" if len(summary.failures) > 3 else ""
+        super().__init__(f"{summary.failed} of {summary.done + summary.failed} job(s) failed: {shown}{more}")
+
+
+# -- executors ---------------------------------------------------------------------------------------
+class LocalExecutor:
+    """This machine: the jobs in this process (``workers`` = 1) or a pool of spawned processes.
+
+    The first failure stops the run with its error, as the runner always did.
+    """
+
+    name = "local"
+
+    def __init__(self, workers: int = 1):
+        if workers < 1:
+            raise ToolkitError("--workers must be at least 1")
+        self.workers = workers
+
+    @property
+    def describe(self) -> str:
+        return f"local, {self.workers} worker(s)"
+
+    def execute(self, plan: Plan, on_done: Callable[[Job, list[SequenceResult]], None],
+                progress: bool = True) -> list[JobFailure]:
+        from tqdm import tqdm
+
+        disable = None if progress else True
+        if self.workers <= 1:
+            for group, jobs in plan.groups:
+                done = len(plan.dataset) * len(group) - sum(len(job.specs) for job in jobs)
+                desc = " + ".join(s.run_name for s in group) + (f" ({done} done)" if done else "")
+                with tqdm(total=sum(job.frames for job in jobs), desc=desc, unit="frame", disable=disable,
+                          leave=True) as bar:
+                    for job in jobs:
+                        outputs = track_sequence_group(job.specs, job.sequence,
+                                                       on_frame=lambda k=len(job.specs): bar.update(k))
+                        on_done(job, outputs)
+            return []
+        # one pool for every run: workers start once, and short runs fill the gaps of long ones
+        jobs = sorted(plan.jobs, key=lambda job: -job.frames)
+        with tqdm(total=plan.frames, desc=f"{len(plan.specs)} run(s), {self.workers} workers{plan.describe_done()}",
+                  unit="frame", disable=disable, leave=True) as bar:
+            _run_parallel(jobs, self.workers, on_done, bar)
+        return []
+
+
+def run(dataset: Dataset, specs: list[RunSpec], results: Path, workers: int = 1, force: bool = False,
+        progress: bool = True, executor=None) -> RunFolders:
+    """Run every spec on every sequence of ``dataset``; return {run name: result folder}.
+
+    ``executor`` runs the jobs (default: :class:`LocalExecutor` with ``workers``; or
+    :class:`toolkit.ray_executor.RayExecutor`); whichever it is, this process writes every result file,
+    so the layout and the resume behaviour do not depend on it. Raises :class:`JobsFailed` (after
+    writing every result that did finish) when the executor reports failed jobs.
+    """
+    start = time.perf_counter()
+    executor = executor if executor is not None else LocalExecutor(workers)
+    plan = plan_run(dataset, specs, results, force=force, workers=getattr(executor, "workers", workers),
+                    progress=progress)
+    done = []
+
+    def on_done(job: Job, outputs: list[SequenceResult]) -> None:
+        for spec, result in zip(job.specs, outputs):
+            write_result(plan.folders[spec.run_name], job.sequence, result)
+        done.append(job)
+
+    failures = executor.execute(plan, on_done, progress)
+    summary = RunSummary(executor.describe, done=sum(len(job.specs) for job in done), skipped=plan.skipped,
+                         failed=sum(len(f.runs) for f in failures), frames=sum(job.frames for job in done),
+                         seconds=time.perf_counter() - start, failures=list(failures))
+    folders = RunFolders(plan.folders)
+    folders.summary = summary
+    if failures:
+        raise JobsFailed(summary, folders)
     return folders
 
 
-def _run_parallel(jobs: list, folders: dict[str, Path], workers: int, bar) -> None:
+def _run_parallel(jobs: list[Job], workers: int, on_done, bar) -> None:
     # spawn, not fork: torch and OpenCV thread pools do not survive a fork reliably
     context = multiprocessing.get_context("spawn")
     with ProcessPoolExecutor(max_workers=min(workers, len(jobs) or 1), mp_context=context,
                              initializer=_init_worker) as pool:
-        pending_jobs = {pool.submit(_job, specs, sequence): (sequence, specs) for sequence, specs in jobs}
+        pending_jobs = {pool.submit(_job, job.specs, job.sequence): job for job in jobs}
         try:
             while pending_jobs:
                 done, _ = wait(pending_jobs, return_when=FIRST_COMPLETED)
                 for future in done:
-                    sequence, specs = pending_jobs.pop(future)
+                    job = pending_jobs.pop(future)
                     _, outputs = future.result()
-                    for spec, result in zip(specs, outputs):
-                        write_result(folders[spec.run_name], sequence, result)
-                    bar.update(len(sequence) * len(specs))
+                    on_done(job, outputs)
+                    bar.update(job.frames)
         except BaseException:
             for future in pending_jobs:
                 future.cancel()
