@@ -1,0 +1,379 @@
+"""Run the runner's jobs as Ray tasks, on a local Ray instance or a cluster (``toolkit run --executor ray``).
+
+One job (the runs of one group on one sequence, planned by :func:`toolkit.runner.plan_run`) is one
+Ray task. No shared file system is assumed: the driver reads each sequence's encoded frame files
+once and puts the bytes into Ray's object store (the task decodes them with ``cv2.imdecode``, the
+decoder behind ``cv2.imread``, so it sees the pixels the local runner sees), and it ships the same
+way the weights the plug-ins load and any plug-in registered at run time. The task returns boxes
+and per-frame timings; the driver writes every result file, atomically, through the runner, so the
+layout and the resume behaviour are the local runner's. A task whose worker process dies is retried
+``max_retries`` times; a job that still fails is reported with its sequence and error while the
+others finish. Nodes of a cluster need the toolkit installed (same version) — the repository is not
+uploaded.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import inspect
+import os
+import sys
+import tempfile
+from collections import deque
+from pathlib import Path
+from typing import Callable, Optional
+
+import numpy as np
+
+from toolkit.errors import ToolkitError
+from toolkit.runner import THREAD_VARIABLES, Job, JobFailure, Plan, RunSpec, SequenceResult
+
+INSTALL_HINT = 'pip install ".[ray]"'
+#: plug-in parameters that name files or folders the task must receive, not paths it can open
+FILE_PARAMS = ("weights", "onnx_model")
+
+
+def import_ray():
+    try:
+        import ray
+    except ImportError:
+        raise ToolkitError(f"--executor ray needs Ray, which is not installed here: {INSTALL_HINT} "
+                           f"(or pip install \"ray[default]>=2.9\")") from None
+    return ray
+
+
+def init_ray(address: Optional[str] = None, num_cpus: Optional[int] = None) -> bool:
+    """Connect this process to Ray unless it already is; True when this call did (and must shut down).
+
+    ``address``: ``"local"`` starts a new local instance of ``num_cpus`` CPUs (default: all of them);
+    ``"auto"``, ``HOST:PORT`` or ``ray://HOST:PORT`` joins a running cluster; None is ``$RAY_ADDRESS``
+    when set (as in a job started by ``ray job submit``), else ``"local"``.
+    """
+    ray = import_ray()
+    if ray.is_initialized():
+        return False
+    address = address or os.environ.get("RAY_ADDRESS") or "local"
+    options = dict(address=address, log_to_driver=True, logging_level="WARNING", configure_logging=True)
+    if address == "local":  # explicit: a bare ray.init() would join a cluster `ray start` left on this machine
+        # a new local instance turns token authentication on (Ray 2.5x) and says so on every run; the
+        # default is right for a private instance, so only the notice goes
+        import logging
+
+        logging.getLogger("ray._private.authentication.authentication_token_setup").setLevel(logging.ERROR)
+        options.update(num_cpus=num_cpus or os.cpu_count() or 1, include_dashboard=False)
+    try:
+        ray.init(**options)
+    except (ConnectionError, RuntimeError, ValueError) as exc:
+        where = "locally" if address == "local" else f"at {address}"
+        raise ToolkitError(f"cannot start or join Ray {where}: {_first_line(exc)}") from None
+    return True
+
+
+def _first_line(exc: BaseException) -> str:
+    text = str(exc).strip()
+    return text.splitlines()[0] if text else type(exc).__name__
+
+
+# -- what travels to a task --------------------------------------------------------------------------
+@dataclasses.dataclass(frozen=True)
+class ShippedFiles:
+    """A weights file or folder by content; a node writes it once, under its digest."""
+
+    name: str
+    is_dir: bool
+    files: tuple  # ((file name, bytes), ...)
+    digest: str
+
+    @classmethod
+    def pack(cls, path: str) -> "ShippedFiles":
+        source = Path(path)
+        if source.is_dir():  # NanoTrack's --weights is a folder holding its two ONNX files
+            files = tuple((f.name, f.read_bytes()) for f in sorted(source.iterdir()) if f.is_file())
+        else:
+            files = ((source.name, source.read_bytes()),)
+        digest = hashlib.sha256()
+        for name, data in files:
+            digest.update(name.encode() + b"\0" + hashlib.sha256(data).digest())
+        return cls(source.name, source.is_dir(), files, digest.hexdigest()[:20])
+
+    def materialise(self) -> str:
+        """Write the files below this node's temporary folder (once) and return the path to pass on."""
+        from toolkit.io import atomic_write_bytes
+
+        base = Path(tempfile.gettempdir()) / "toolkit-ray" / "weights" / self.digest
+        folder = base / self.name if self.is_dir else base
+        for name, data in self.files:
+            target = folder / name
+            if not target.is_file() or target.stat().st_size != len(data):  # atomic writes: present = whole
+                atomic_write_bytes(target, data)
+        return str(folder if self.is_dir else folder / self.name)
+
+
+class ShippedSequence:
+    """What :func:`toolkit.runner.track_sequence_group` needs of a sequence, from encoded frame bytes."""
+
+    def __init__(self, name: str, ground_truth: np.ndarray, encoded: list[bytes], frame_names: list[str]):
+        self.name, self.ground_truth = name, ground_truth
+        self.encoded, self.frame_names = encoded, frame_names
+
+    def __len__(self) -> int:
+        return len(self.ground_truth)
+
+    def frames(self):
+        import cv2
+
+        for data, path in zip(self.encoded, self.frame_names):
+            image = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_COLOR)
+            if image is None:  # the local runner's message (datasets.base.read_image), naming the file
+                raise ToolkitError("cannot read image (missing, truncated or not an image)", path)
+            yield image
+
+
+@dataclasses.dataclass(frozen=True)
+class TaskError:
+    """A user error inside a task (a bad frame, a bad parameter): reported, never retried."""
+
+    message: str
+
+
+def _accepts(kind: str, name: str, param: str) -> bool:
+    from toolkit.registry import ENHANCERS, TRACKERS
+
+    try:
+        return param in inspect.signature((TRACKERS if kind == "tracker" else ENHANCERS).get(name).factory).parameters
+    except (TypeError, ValueError):
+        return False
+
+
+def _user_plugins(specs: list[RunSpec]) -> list[tuple[str, str, Callable]]:
+    """Plug-ins registered in this process at run time: a worker cannot discover them, so they travel."""
+    from toolkit.registry import ENHANCERS, TRACKERS
+
+    found = []
+    for spec in specs:
+        for kind, registry, name in (("tracker", TRACKERS, spec.tracker), ("enhancer", ENHANCERS, spec.enhancer)):
+            entry = registry.get(name)
+            if entry.source == "user" and (kind, name, entry.factory) not in found:
+                found.append((kind, name, entry.factory))
+    return found
+
+
+def _register(plugins: list[tuple[str, str, Callable]]) -> None:
+    from toolkit.registry import ENHANCERS, TRACKERS
+
+    for kind, name, factory in plugins:
+        registry = TRACKERS if kind == "tracker" else ENHANCERS
+        if name in registry and registry.get(name).factory is factory:
+            continue  # unpickling by reference imported its module, which registered it
+        registry.unregister(name)  # a reused worker may hold an older copy
+        registry.register(name, factory, source="user")
+
+
+# -- the task ----------------------------------------------------------------------------------------
+def run_task(specs: list[RunSpec], name: str, ground_truth: np.ndarray, encoded: list[bytes],
+             frame_names: list[str], files: list[dict], plugins: list, threads: int, use_cuda: bool):
+    """One job inside a Ray worker: the boxes and timings of ``specs`` on one sequence.
+
+    ``encoded`` arrives resolved from the object store; ``files`` holds, per spec, the object refs of
+    the weights to write locally, keyed by (params attribute, parameter).
+    """
+    import ray
+
+    from toolkit.runner import set_thread_count, track_sequence_group
+
+    # runtime_env set the variables before torch or numba could load; OpenCV's pool is set here
+    set_thread_count(threads)
+    if "torch" in sys.modules:
+        sys.modules["torch"].set_num_threads(threads)
+    try:
+        _register(plugins)
+        local_specs = []
+        for spec, refs in zip(specs, files):
+            params = {"tracker_params": dict(spec.tracker_params), "enhancer_params": dict(spec.enhancer_params)}
+            for (attribute, key), ref in refs.items():
+                params[attribute][key] = ray.get(ref).materialise()
+            if use_cuda:  # the task holds GPUs: learned plug-ins with a device parameter use them
+                for attribute, kind, plugin in (("tracker_params", "tracker", spec.tracker),
+                                                ("enhancer_params", "enhancer", spec.enhancer)):
+                    if "device" not in params[attribute] and _accepts(kind, plugin, "device"):
+                        params[attribute]["device"] = "cuda"
+            local_specs.append(dataclasses.replace(spec, **params))
+        return track_sequence_group(local_specs, ShippedSequence(name, ground_truth, encoded, frame_names))
+    except ToolkitError as exc:
+        return TaskError(str(exc))
+
+
+def describe_failure(exc: BaseException, retries: int) -> str:
+    """One line for a task that did not come back."""
+    from ray import exceptions
+
+    died = tuple(getattr(exceptions, n) for n in ("WorkerCrashedError", "OutOfMemoryError", "NodeDiedError",
+                                                  "LocalRayletDiedError") if hasattr(exceptions, n))
+    if isinstance(exc, died):
+        return (f"worker process died ({type(exc).__name__}), {retries} "
+                f"retr{'y' if retries == 1 else 'ies'} exhausted")
+    if isinstance(exc, exceptions.RayTaskError) and getattr(exc, "cause", None) is not None:
+        exc = exc.cause
+    return f"{type(exc).__name__}: {_first_line(exc)}"
+
+
+# -- the executor ------------------------------------------------------------------------------------
+class RayExecutor:
+    """Every job as a Ray task of ``cpus_per_job`` CPUs (and ``gpus_per_job`` GPUs), results on the driver.
+
+    ``address`` is as for :func:`init_ray`; a local instance (``num_cpus`` CPUs) lives for the run only.
+    When this process is already connected (``ray.init`` called before), that instance is used as is.
+    At most ``in_flight`` tasks (default: twice the tasks the cluster runs at once) are submitted
+    ahead, and a sequence's frames stay in the object store only while a job of it is pending.
+    """
+
+    name = "ray"
+
+    def __init__(self, address: Optional[str] = None, num_cpus: Optional[int] = None, cpus_per_job: float = 1,
+                 gpus_per_job: float = 0, max_retries: int = 3, in_flight: Optional[int] = None):
+        if cpus_per_job <= 0:
+            raise ToolkitError(f"--cpus-per-job must be positive, got {cpus_per_job:g}")
+        if gpus_per_job < 0:
+            raise ToolkitError(f"--gpus-per-job must be 0 or more, got {gpus_per_job:g}")
+        if max_retries < 0:
+            raise ToolkitError(f"--max-retries must be 0 or more, got {max_retries}")
+        if num_cpus is not None and num_cpus < 1:
+            raise ToolkitError("--workers must be at least 1")
+        self.address, self.num_cpus = address, num_cpus
+        self.cpus_per_job, self.gpus_per_job, self.max_retries = cpus_per_job, gpus_per_job, max_retries
+        self.in_flight = in_flight
+        self.cluster_cpus: Optional[float] = None
+        import_ray()  # a missing Ray is an error before any planning or rendering
+
+    @property
+    def workers(self) -> int:
+        """Processes for the driver's own preparation (rendering synthdark before any task)."""
+        return self.num_cpus or os.cpu_count() or 1
+
+    @property
+    def describe(self) -> str:
+        cpus = f"{self.cluster_cpus:g} CPUs" if self.cluster_cpus is not None else "CPUs unknown"
+        gpus = f", {self.gpus_per_job:g} GPU" if self.gpus_per_job else ""
+        return f"ray, {cpus}, {self.cpus_per_job:g} per job{gpus}"
+
+    def execute(self, plan: Plan, on_done: Callable[[Job, list[SequenceResult]], None],
+                progress: bool = True) -> list[JobFailure]:
+        ray = import_ray()
+        started = init_ray(self.address, self.num_cpus)
+        try:
+            return self._execute(ray, plan, on_done, progress)
+        finally:
+            if started:
+                ray.shutdown()
+
+    def _check_resources(self, ray) -> None:
+        resources = ray.cluster_resources()
+        self.cluster_cpus = float(resources.get("CPU", 0))
+        gpus = float(resources.get("GPU", 0))
+        # a task asking for more than any cluster has would wait forever instead of failing
+        if self.cpus_per_job > self.cluster_cpus:
+            raise ToolkitError(f"--cpus-per-job {self.cpus_per_job:g} is more than the {self.cluster_cpus:g} "
+                               f"CPUs of the Ray cluster")
+        if self.gpus_per_job > gpus:
+            raise ToolkitError(f"--gpus-per-job {self.gpus_per_job:g} asks for GPUs the Ray cluster has not "
+                               f"({gpus:g} GPUs)")
+
+    def _execute(self, ray, plan: Plan, on_done, progress: bool) -> list[JobFailure]:
+        from tqdm import tqdm
+
+        self._check_resources(ray)
+        threads = max(1, int(self.cpus_per_job))
+        task = ray.remote(run_task).options(
+            num_cpus=self.cpus_per_job, num_gpus=self.gpus_per_job, max_retries=self.max_retries,
+            retry_exceptions=False,  # only a dead worker is retried; an exception would only repeat
+            runtime_env={"env_vars": {variable: str(threads) for variable in THREAD_VARIABLES}})
+        slots = max(1, int(self.cluster_cpus // self.cpus_per_job))
+        window = self.in_flight or 2 * slots
+
+        # jobs of one sequence next to each other, so its frames leave the object store early; the
+        # longest sequences first, so the last tasks to finish are short ones
+        by_sequence: dict[str, list[Job]] = {}
+        for job in plan.jobs:
+            by_sequence.setdefault(job.sequence.name, []).append(job)
+        queue = deque(job for jobs in sorted(by_sequence.values(), key=lambda jobs: -sum(j.frames for j in jobs))
+                      for job in jobs)
+        remaining = {name: len(jobs) for name, jobs in by_sequence.items()}
+        frames: dict[str, tuple] = {}  # sequence name → (object ref of its encoded frames, frame paths)
+        shipped: dict[str, object] = {}  # weights path → object ref of its ShippedFiles
+        plugins = _user_plugins(plan.specs)
+        failures: list[JobFailure] = []
+
+        def files_of(spec: RunSpec) -> dict:
+            wanted = {}
+            for attribute, kind, plugin in (("tracker_params", "tracker", spec.tracker),
+                                            ("enhancer_params", "enhancer", spec.enhancer)):
+                params = getattr(spec, attribute)
+                for key in FILE_PARAMS:
+                    path = params.get(key)
+                    if path is None and key == "weights" and _accepts(kind, plugin, "weights"):
+                        path = plan.weights.get(spec.run_name, {}).get(kind)  # found by default on the driver
+                    if path is not None:
+                        if str(path) not in shipped:
+                            shipped[str(path)] = ray.put(ShippedFiles.pack(str(path)))
+                        wanted[(attribute, key)] = shipped[str(path)]
+            return wanted
+
+        def submit(job: Job):
+            sequence = job.sequence
+            if sequence.name not in frames:
+                paths = sequence.frame_paths  # a missing folder or a count mismatch: ToolkitError
+                try:
+                    encoded = [path.read_bytes() for path in paths]
+                except OSError as exc:
+                    raise ToolkitError(f"cannot read frame: {exc.strerror or exc}", exc.filename) from None
+                frames[sequence.name] = (ray.put(encoded), [str(p) for p in paths])
+            ref, names = frames[sequence.name]
+            return task.remote(job.specs, sequence.name, np.asarray(sequence.ground_truth), ref, names,
+                               [files_of(spec) for spec in job.specs], plugins, threads, self.gpus_per_job > 0)
+
+        def finished(job: Job) -> None:
+            remaining[job.sequence.name] -= 1
+            if remaining[job.sequence.name] == 0:
+                frames.pop(job.sequence.name, None)  # the last reference: Ray frees the frame bytes
+
+        def fail(job: Job, error: str) -> None:
+            failures.append(JobFailure(job.sequence.name, [s.run_name for s in job.specs], error))
+            bar.set_postfix(failed=len(failures))
+
+        pending: dict = {}  # object ref → job
+        desc = f"{len(plan.specs)} run(s), {self.describe}{plan.describe_done()}"
+        with tqdm(total=plan.frames, desc=desc, unit="frame", disable=None if progress else True, leave=True) as bar:
+            try:
+                while queue or pending:
+                    while queue and len(pending) < window:
+                        job = queue.popleft()
+                        try:
+                            pending[submit(job)] = job
+                        except ToolkitError as exc:
+                            fail(job, str(exc))
+                            finished(job)
+                            bar.update(job.frames)
+                    if not pending:
+                        continue
+                    ready, _ = ray.wait(list(pending), num_returns=1)
+                    for ref in ready:
+                        job = pending.pop(ref)
+                        try:
+                            outputs = ray.get(ref)
+                        except ray.exceptions.RayError as exc:
+                            if os.environ.get("TOOLKIT_DEBUG"):
+                                print(exc, file=sys.stderr)
+                            fail(job, describe_failure(exc, self.max_retries))
+                        else:
+                            if isinstance(outputs, TaskError):
+                                fail(job, outputs.message)
+                            else:
+                                on_done(job, outputs)
+                        finished(job)
+                        bar.update(job.frames)
+            except BaseException:  # interrupted: stop the work still out, keep what was written
+                for ref in pending:
+                    ray.cancel(ref, force=True)
+                raise
+        return failures
