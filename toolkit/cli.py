@@ -163,14 +163,27 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_darken)
 
     p = sub.add_parser("bench", formatter_class=_formatter, help="speed benchmarks against a baseline in the same run")
-    p.add_argument("target", choices=["eval", "enhancers", "lime", "trackers"],
+    p.add_argument("target", choices=["eval", "enhancers", "lime", "trackers", "scale"],
                    help="eval: numba kernels vs pysot's numpy loops, UAVDark135-sized; "
                         "enhancers: ms per patch and per frame, raw vs flushed weights, share of matmul peak; "
                         "lime: fast solver vs the direct sparse solve and a Python-loop assembly; "
-                        "trackers: FPS of each learned tracker alone and with each enhancer on its patches")
-    p.add_argument("--sequences", type=int, default=135, help="eval: sequences (default: %(default)s)")
-    p.add_argument("--frames", type=int, default=930, help="eval: frames per sequence (default: %(default)s)")
+                        "trackers: FPS of each learned tracker alone and with each enhancer on its patches; "
+                        "scale: a small tracker × enhancer grid on local Ray at 1 and 2 CPUs (needs ray): "
+                        "speed-up, per-frame costs, projected UAVDark135 wall time on N nodes")
+    p.add_argument("--sequences", type=int, help="eval: sequences (default: 135); scale: sequences (default: 4)")
+    p.add_argument("--frames", type=int,
+                   help="eval: frames per sequence (default: 930); scale: frames of the rendered grid (default: 60)")
     p.add_argument("--runs", type=int, default=5, help="eval: runs (default: %(default)s)")
+    p.add_argument("--cpus", type=_csv, default=["1", "2"], metavar="1,2", help="scale: CPU counts (default: 1,2)")
+    p.add_argument("--trackers", type=_csv, default=["csrt", "kcf"], metavar="T[,T...]",
+                   help="scale: trackers (default: csrt,kcf)")
+    p.add_argument("--enhancers", type=_csv, default=["identity", "lime"], metavar="E[,E...]",
+                   help="scale: enhancers (default: identity,lime)")
+    p.add_argument("--dataset", help="scale: time the first --sequences sequences of this dataset instead of "
+                                     "rendered night video (e.g. uavdark135 with --root)")
+    p.add_argument("--root", type=Path, help="scale: dataset root")
+    p.add_argument("--node-cpus", type=int, metavar="C",
+                   help="scale: CPUs per node in the projection (default: this machine's)")
     p.set_defaults(func=cmd_bench)
 
     p = sub.add_parser("train", formatter_class=_formatter, help="train DarkLighter or Zero-DCE on unpaired images",
@@ -263,7 +276,8 @@ def add_run_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--root", type=Path, help="dataset root folder (required for real benchmarks)")
     p.add_argument("--results", type=Path, default=DEFAULT_RESULTS, help="result folder (default: %(default)s)")
     p.add_argument("--sequences", type=_csv, metavar="a,b", help="only these sequences")
-    p.add_argument("--workers", type=int, default=1, help="parallel processes, one sequence each (default: 1)")
+    p.add_argument("--workers", type=int, help="local: parallel processes, one sequence each (default: 1); "
+                                               "ray: CPUs of the local Ray instance (default: all)")
     p.add_argument("--mode", choices=["patch", "roi", "frame"],
                    help="where the enhancer acts: the tracker's own crops (patch), a window of 4·sqrt(w·h) "
                         "around the previous box (roi), or the whole frame; default: patch if the tracker "
@@ -275,6 +289,20 @@ def add_run_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--name", help="run folder name (default: <tracker>_<enhancer>; one combination only)")
     p.add_argument("--force", action="store_true", help="re-run sequences that already have results")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
+    ray = p.add_argument_group("running on Ray (pip install \".[ray]\")")
+    ray.add_argument("--executor", choices=["local", "ray"], default="local",
+                     help="local: this machine's processes (default); ray: one Ray task per tracker × enhancer × "
+                          "sequence job, results written here")
+    ray.add_argument("--ray-address", metavar="ADDRESS",
+                     help="join this Ray cluster (auto, HOST:PORT or ray://HOST:PORT), or local: start an "
+                          "instance for the run (default: $RAY_ADDRESS if set, as under `ray job submit`, else local)")
+    ray.add_argument("--cpus-per-job", type=float, default=1, metavar="N",
+                     help="CPUs each task reserves, and its thread count (default: %(default)g)")
+    ray.add_argument("--gpus-per-job", type=float, default=0, metavar="F",
+                     help="GPUs (fractions allowed) each task reserves; learned plug-ins then run on cuda "
+                          "(default: %(default)g)")
+    ray.add_argument("--max-retries", type=int, default=3, metavar="N",
+                     help="times a task is retried when its worker process dies (default: %(default)s)")
 
 
 def load_dataset(name: str, root: Optional[Path]):
@@ -328,16 +356,40 @@ def specs_from_args(args) -> list:
 
 
 def cmd_run(args) -> int:
-    from toolkit.runner import run
+    from toolkit.runner import JobsFailed, LocalExecutor, run
 
-    if args.workers < 1:
+    if args.workers is not None and args.workers < 1:
         raise ToolkitError("--workers must be at least 1")
+    if args.executor == "ray":
+        from toolkit.ray_executor import RayExecutor
+
+        executor = RayExecutor(address=args.ray_address, num_cpus=args.workers, cpus_per_job=args.cpus_per_job,
+                               gpus_per_job=args.gpus_per_job, max_retries=args.max_retries)
+    else:
+        given = [flag for flag, value, default in (("--ray-address", args.ray_address, None),
+                                                   ("--cpus-per-job", args.cpus_per_job, 1),
+                                                   ("--gpus-per-job", args.gpus_per_job, 0),
+                                                   ("--max-retries", args.max_retries, 3)) if value != default]
+        if given:
+            raise ToolkitError(f"{', '.join(given)} only appl{'ies' if len(given) == 1 else 'y'} to --executor ray")
+        executor = LocalExecutor(args.workers or 1)
     specs = specs_from_args(args)
     dataset = load_dataset(args.dataset, args.root).select(args.sequences)
-    folders = run(dataset, specs, args.results, workers=args.workers, force=args.force,
-                  progress=not args.no_progress)
+    try:
+        folders = run(dataset, specs, args.results, force=args.force, progress=not args.no_progress,
+                      executor=executor)
+    except JobsFailed as failed:
+        for name, folder in failed.folders.items():
+            print(f"{name}: {folder}")
+        print(failed.summary.line())
+        print(f"toolkit: {failed.summary.failed} job(s) failed (finished ones are kept; run again to retry them):",
+              file=sys.stderr)
+        for failure in failed.summary.failures:
+            print(f"  {failure}", file=sys.stderr)
+        return 1
     for name, folder in folders.items():
         print(f"{name}: {folder}")
+    print(folders.summary.line())
     return 0
 
 
@@ -431,7 +483,19 @@ def cmd_bench(args) -> int:
         from toolkit.bench_trackers import bench_trackers
 
         return bench_trackers()
-    return bench.bench_eval(sequences=args.sequences, frames=args.frames, runs=args.runs)
+    if args.target == "scale":
+        from toolkit.bench_scale import bench_scale
+
+        try:
+            cpus = tuple(int(c) for c in args.cpus)
+        except ValueError:
+            raise ToolkitError(f"--cpus must list CPU counts, e.g. 1,2; got {','.join(args.cpus)}") from None
+        return bench_scale(cpus=cpus, trackers=tuple(args.trackers), enhancers=tuple(args.enhancers),
+                           sequences=4 if args.sequences is None else args.sequences,
+                           frames=60 if args.frames is None else args.frames, dataset=args.dataset,
+                           root=args.root, node_cpus=args.node_cpus)
+    return bench.bench_eval(sequences=135 if args.sequences is None else args.sequences,
+                            frames=930 if args.frames is None else args.frames, runs=args.runs)
 
 
 def cmd_darken(args) -> int:
