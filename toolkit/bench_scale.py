@@ -9,7 +9,7 @@ frame decoding, Ray's overhead and contention for the cores leave); then each ru
 enhancer and tracker cost (mean over frames 1..n-1, from the ``_time.txt`` files of the run at the
 fewest CPUs); then the wall time this grid would take on the
 full UAVDark135 (135 sequences, 125,466 frames) on N nodes, projected from those costs and that
-efficiency. Frame size matters for the costs: ``--dataset uavdark135 --root ../shared/data/uav123_mini``
+efficiency (and never below one mean-length sequence of the slowest run: a job is not split). Frame size matters for the costs: ``--dataset uavdark135 --root ../shared/data/uav123_mini``
 times UAV frames of UAVDark135's size (1280×720); the default grid is rendered 320×240 night video.
 """
 
@@ -51,7 +51,9 @@ def per_frame_costs(folders: dict[str, Path], dataset) -> dict[str, tuple[float,
 
 
 def _format_hours(seconds: float) -> str:
-    return f"{seconds / 3600:.1f} h" if seconds >= 3600 else f"{seconds / 60:.1f} min"
+    if seconds >= 3600:
+        return f"{seconds / 3600:.1f} h"
+    return f"{seconds / 60:.1f} min" if seconds >= 60 else f"{seconds:.0f} s"
 
 
 def bench_scale(cpus: tuple[int, ...] = (1, 2), trackers: tuple[str, ...] = ("csrt", "kcf"),
@@ -113,10 +115,18 @@ def bench_scale(cpus: tuple[int, ...] = (1, 2), trackers: tuple[str, ...] = ("cs
     measured = efficiency(rows[-1][0], rows[-1][2])  # at the most CPUs measured
     node_cpus = node_cpus or os.cpu_count() or 1
     cpu_hours = UAVDARK135_FRAMES * per_frame / 3600
+    jobs = UAVDARK135_SEQUENCES * len(specs)
+    slowest = max(e + t for e, t in costs.values())
+    # a job (one sequence of one run) is never split: at most `jobs` tasks run at once, and no run
+    # finishes before its sequences do (mean length here; a longer sequence raises the floor)
+    floor = UAVDARK135_FRAMES / UAVDARK135_SEQUENCES * slowest / measured
     print(f"projection: UAVDark135 ({UAVDARK135_SEQUENCES} sequences, {UAVDARK135_FRAMES:,} frames) × these "
-          f"{len(specs)} run(s) = {UAVDARK135_FRAMES:,} × {per_frame * 1e3:.2f} ms = {cpu_hours:.2f} CPU-hours; "
-          f"wall ≈ CPU-hours ÷ (nodes × {node_cpus} CPUs × efficiency {measured:.2f}):")
+          f"{len(specs)} run(s) = {UAVDARK135_FRAMES:,} × {per_frame * 1e3:.2f} ms = {cpu_hours:.2f} CPU-hours in "
+          f"{jobs} jobs; wall ≈ CPU-hours ÷ (min(nodes × {node_cpus} CPUs, {jobs} jobs) × efficiency "
+          f"{measured:.2f}), at least one mean-length sequence ({UAVDARK135_FRAMES / UAVDARK135_SEQUENCES:.0f} "
+          f"frames) of the slowest run ({_format_hours(floor)}):")
     for nodes in PROJECTION_NODES:
-        wall = UAVDARK135_FRAMES * per_frame / (nodes * node_cpus * measured)
-        print(f"  {nodes:>3} node(s) × {node_cpus} CPUs: {_format_hours(wall)}")
+        wall = UAVDARK135_FRAMES * per_frame / (min(nodes * node_cpus, jobs) * measured)
+        bound = " (job-bound)" if floor > wall else ""
+        print(f"  {nodes:>3} node(s) × {node_cpus} CPUs: {_format_hours(max(wall, floor))}{bound}")
     return 0
