@@ -254,6 +254,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--mode", choices=["patch", "roi", "frame"],
                    help="where the enhancer acts (as in `toolkit run`; default: patch if the tracker supports "
                         "it, else roi)")
+    p.add_argument("--roi-scale", type=float, default=4.0, metavar="K",
+                   help="roi mode: window side K·sqrt(w·h) (default: %(default)s)")
+    p.add_argument("--roi-feather", type=float, default=0.0, metavar="F",
+                   help="roi mode: fade the enhanced window into the frame over F × its side (default: 0)")
     p.add_argument("--start", type=int, default=0, help="0-based index of the frame to initialise on (default: 0)")
     p.add_argument("--out", type=Path, help="output folder (default: runs/track/<video>_<tracker>_<enhancer>)")
     p.add_argument("--show", action="store_true", help="show the annotated frames in a window (needs a display)")
@@ -282,6 +286,11 @@ def add_run_arguments(p: argparse.ArgumentParser) -> None:
                    help="where the enhancer acts: the tracker's own crops (patch), a window of 4·sqrt(w·h) "
                         "around the previous box (roi), or the whole frame; default: patch if the tracker "
                         "supports it, else roi")
+    p.add_argument("--roi-scale", type=float, default=4.0, metavar="K",
+                   help="roi mode: window side K·sqrt(w·h) (default: %(default)s)")
+    p.add_argument("--roi-feather", type=float, default=0.0, metavar="F",
+                   help="roi mode: fade the enhanced window into the frame over F × its side at each inner "
+                        "edge, 0-0.5 (default: %(default)s, a hard edge)")
     p.add_argument("--weights", type=Path, help="tracker weights file")
     p.add_argument("--enhancer-weights", type=Path, help="enhancer weights file")
     p.add_argument("--enhancer-backend", choices=["torch", "onnxruntime"], default="torch",
@@ -348,8 +357,8 @@ def specs_from_args(args) -> list:
 
     if args.name and len(args.tracker) * len(args.enhancer) > 1:
         raise ToolkitError("--name needs exactly one tracker and one enhancer")
-    return [RunSpec(tracker=t, enhancer=e, mode=args.mode, name=args.name,
-                    tracker_params=_weights_param("tracker", t, args.weights),
+    return [RunSpec(tracker=t, enhancer=e, mode=args.mode, name=args.name, roi_scale=args.roi_scale,
+                    roi_feather=args.roi_feather, tracker_params=_weights_param("tracker", t, args.weights),
                     enhancer_params=_enhancer_params(e, args.enhancer_weights, args.enhancer_backend,
                                                      "--enhancer-backend"))
             for t in args.tracker for e in args.enhancer]
@@ -581,8 +590,8 @@ def cmd_track(args) -> int:
     from toolkit.track import parse_box, track_video
 
     init_box = parse_box(args.init)
-    spec = RunSpec(tracker=args.tracker, enhancer=args.enhancer, mode=args.mode,
-                   tracker_params=_weights_param("tracker", args.tracker, args.weights),
+    spec = RunSpec(tracker=args.tracker, enhancer=args.enhancer, mode=args.mode, roi_scale=args.roi_scale,
+                   roi_feather=args.roi_feather, tracker_params=_weights_param("tracker", args.tracker, args.weights),
                    enhancer_params=_enhancer_params(args.enhancer, args.enhancer_weights,
                                                     args.enhancer_backend, "--enhancer-backend"))
     stem = f"camera{args.video.strip()}" if args.video.strip().isdigit() else (Path(args.video).stem or "video")

@@ -48,6 +48,7 @@ class RunSpec:
     enhancer_params: dict = field(default_factory=dict)
     name: Optional[str] = None
     roi_scale: float = ROI_SCALE
+    roi_feather: float = 0.0  # share of the window side over which the enhanced window fades into the frame
 
     @property
     def run_name(self) -> str:
@@ -87,6 +88,10 @@ class _TimedEnhancer:
 
 
 def resolve_mode(spec: RunSpec, tracker) -> str:
+    if not spec.roi_scale > 0:
+        raise ToolkitError(f"--roi-scale must be positive, got {spec.roi_scale:g}")
+    if not 0 <= spec.roi_feather <= 0.5:
+        raise ToolkitError(f"--roi-feather must lie in [0, 0.5], got {spec.roi_feather:g}")
     if spec.mode is None:
         return "patch" if tracker.supports_patch else "roi"
     if spec.mode not in MODES:
@@ -111,6 +116,31 @@ def roi_window(box, frame_shape, scale: float = ROI_SCALE) -> tuple[int, int, in
     if x1 <= x0 or y1 <= y0:
         return 0, 0, width, height
     return x0, y0, x1, y1
+
+
+def feather_ramp(n: int, ramp: float, fade_start: bool, fade_end: bool) -> np.ndarray:
+    """Weights along one side of the window: 1 inside, falling linearly to 0 over ``ramp`` pixels at
+    each end that lies inside the frame (an end at the frame border has nothing to blend into)."""
+    centres = np.arange(n) + 0.5
+    weights = np.ones(n)
+    if ramp > 0 and fade_start:
+        weights = np.minimum(weights, centres / ramp)
+    if ramp > 0 and fade_end:
+        weights = np.minimum(weights, (n - centres) / ramp)
+    return np.clip(weights, 0.0, 1.0)
+
+
+def feather_blend(original: np.ndarray, enhanced: np.ndarray, window, frame_shape, feather: float) -> np.ndarray:
+    """``enhanced`` faded into ``original`` towards the window's edges, so no bright/dark step is left
+    in the frame for the tracker to lock onto; ``feather`` is the ramp width as a share of the side."""
+    x0, y0, x1, y1 = window
+    height, width = frame_shape[:2]
+    side = max(x1 - x0, y1 - y0)
+    rows = feather_ramp(y1 - y0, feather * side, y0 > 0, y1 < height)
+    cols = feather_ramp(x1 - x0, feather * side, x0 > 0, x1 < width)
+    mask = (rows[:, None] * cols[None, :])[..., None]
+    blended = original + mask * (enhanced.astype(np.float64) - original)
+    return np.rint(blended).astype(np.uint8)
 
 
 def build_plugins(spec: RunSpec):
@@ -200,7 +230,11 @@ class GroupStepper:
             elif mode == "roi":
                 x0, y0, x1, y1 = roi_window(previous[k], frame.shape, spec.roi_scale)
                 view = frame.copy()  # the sequence's frame stays untouched
-                view[y0:y1, x0:x1] = enhancer(np.ascontiguousarray(frame[y0:y1, x0:x1]))
+                window = np.ascontiguousarray(frame[y0:y1, x0:x1])
+                lit = enhancer(window)
+                if spec.roi_feather > 0:
+                    lit = feather_blend(window, lit, (x0, y0, x1, y1), frame.shape, spec.roi_feather)
+                view[y0:y1, x0:x1] = lit
             else:
                 view = frame
             enhancer_seconds = time.perf_counter() - start + (shared_seconds if mode == "frame" else 0.0)
@@ -256,6 +290,7 @@ def write_run_metadata(folder: Path, dataset: Dataset, spec: RunSpec, mode: str)
     meta = {"tracker": spec.tracker, "enhancer": spec.enhancer, "mode": mode,
             "tracker_params": spec.tracker_params, "enhancer_params": spec.enhancer_params,
             "roi_scale": spec.roi_scale if mode == "roi" else None,
+            "roi_feather": spec.roi_feather if mode == "roi" else None,
             "dataset": dataset.name, "root": str(dataset.root), "toolkit_version": __version__,
             "python": platform.python_version()}
     atomic_write_text(folder / "run.json", json.dumps(meta, indent=2, default=str) + "\n")

@@ -14,7 +14,7 @@ import pytest
 from toolkit.cli import main
 from toolkit.io import read_boxes
 from toolkit.registry import create_dataset
-from toolkit.runner import RunSpec, roi_window, run
+from toolkit.runner import RunSpec, feather_blend, roi_window, run
 
 
 @pytest.fixture(scope="module")
@@ -73,6 +73,29 @@ def test_roi_window_is_square_and_clipped():
     assert roi_window((100, 100, 20, 20), (480, 640)) == (70, 70, 150, 150)
     x0, y0, x1, y1 = roi_window((0, 0, 40, 40), (100, 100))
     assert (x0, y0) == (0, 0) and (x1, y1) == (100, 100)
+
+
+def test_feathered_window_fades_at_inner_edges_only():
+    original = np.zeros((20, 20, 3), np.uint8)
+    lit = np.full((20, 20, 3), 200, np.uint8)
+    # window x 0..20 (left edge on the frame border), y 30..50 of a 100×100 frame; ramp 0.25 × 20 = 5 px
+    out = feather_blend(original, lit, (0, 30, 20, 50), (100, 100), 0.25)[..., 0].astype(int)
+    ramp = np.rint(200 * (np.arange(5) + 0.5) / 5).astype(int)
+    assert out[10, 0] == out[10, 10] == 200  # frame border and middle: untouched
+    np.testing.assert_array_equal(out[10, -5:], ramp[::-1])  # right edge, inside the frame: fades
+    np.testing.assert_array_equal(out[:5, 10], ramp)  # top edge
+    np.testing.assert_array_equal(out[-5:, 10], ramp[::-1])  # bottom edge
+    assert (feather_blend(original, lit, (0, 30, 20, 50), (100, 100), 0.0) == 200).all()
+
+
+def test_roi_feather_is_recorded_and_checked(rendered, tmp_path):
+    import json
+
+    seq = rendered.select([rendered.sequences[0].name])
+    specs = [RunSpec("kcf", "lime", mode="roi", name=f"f{f}", roi_feather=f) for f in (0.0, 0.25)]
+    folders = run(seq, specs, tmp_path, progress=False)
+    assert json.loads((folders["f0.25"] / "run.json").read_text())["roi_feather"] == 0.25
+    assert main(["run", "--tracker", "kcf", "--mode", "roi", "--roi-feather", "0.7", "--results", str(tmp_path)]) == 2
 
 
 def test_patch_mode_on_a_frame_tracker_is_an_error(capsys, rendered):
