@@ -33,6 +33,7 @@ from datasets.attributes import derived_attributes
 from datasets.base import Dataset, Sequence, list_images
 from datasets.camera import SRGB_TO_LINEAR, NightCamera, encode_srgb8, lamp_pools
 from toolkit.cache import build_once, cache_dir
+from toolkit.errors import ToolkitError
 from toolkit.io import atomic_write_text, format_boxes
 from toolkit.registry import register_dataset
 
@@ -470,3 +471,27 @@ def load_synthdark_night(root: str | Path | None = None, seed: int = 0) -> Datas
 def load_synthdark_day(root: str | Path | None = None, seed: int = 0) -> Dataset:
     """The day twins of synthdark: same geometry and ground truth in normal light."""
     return load_synthdark("day", root, seed)
+
+
+#: the render our enhancer weights are trained on: seed 0 is the benchmark, so training never sees it
+TRAINING_SEED = 1
+
+
+def training_frames(folder: str | Path, seed: int = TRAINING_SEED, every: int = 8, workers: int = 2) -> list[Path]:
+    """Link every ``every``-th day frame of the synthdark render with ``seed`` into ``folder``
+    (``<seq>_<frame>.jpg``, rendered first if missing): the normal-light images ``make weights``
+    trains the enhancers on, a different scene set from the seed-0 benchmark."""
+    if seed == 0:
+        raise ToolkitError("seed 0 is the synthdark benchmark itself: train on another seed")
+    dataset = load_synthdark_day(seed=seed)
+    dataset.prepare(workers=workers)
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    links = []
+    for sequence in dataset.sequences:
+        for frame in sequence.frame_paths[::every]:
+            link = folder / f"{sequence.name}_{frame.name}"
+            if not link.is_symlink():
+                link.symlink_to(frame)
+            links.append(link)
+    return links
