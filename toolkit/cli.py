@@ -321,15 +321,9 @@ def load_dataset(name: str, root: Optional[Path]):
 
 
 def _accepts(kind: str, name: str, param: str) -> bool:
-    import inspect
+    from toolkit.registry import accepts_parameter
 
-    from toolkit.registry import ENHANCERS, TRACKERS
-
-    registry = TRACKERS if kind == "tracker" else ENHANCERS
-    try:
-        return param in inspect.signature(registry.get(name).factory).parameters
-    except (TypeError, ValueError):
-        return True
+    return accepts_parameter(kind, name, param) is not False  # unreadable signature: let the factory decide
 
 
 def _weights_param(kind: str, name: str, path: Optional[Path]) -> dict:

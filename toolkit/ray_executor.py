@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import dataclasses
 import hashlib
-import inspect
 import os
 import sys
 import tempfile
@@ -138,12 +137,9 @@ class TaskError:
 
 
 def _accepts(kind: str, name: str, param: str) -> bool:
-    from toolkit.registry import ENHANCERS, TRACKERS
+    from toolkit.registry import accepts_parameter
 
-    try:
-        return param in inspect.signature((TRACKERS if kind == "tracker" else ENHANCERS).get(name).factory).parameters
-    except (TypeError, ValueError):
-        return False
+    return accepts_parameter(kind, name, param) is True  # unreadable signature: add nothing
 
 
 def _user_plugins(specs: list[RunSpec]) -> list[tuple[str, str, Callable]]:

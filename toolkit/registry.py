@@ -15,7 +15,7 @@ import importlib
 import inspect
 from dataclasses import dataclass
 from importlib import metadata
-from typing import Any, Callable, Iterator
+from typing import Any, Callable, Iterator, Optional
 
 from toolkit.errors import DuplicateNameError, ToolkitError, UnknownNameError
 
@@ -190,3 +190,13 @@ def create_enhancer(name: str, **kwargs: Any):
 
 def create_dataset(name: str, **kwargs: Any):
     return DATASETS.create(name, **kwargs)
+
+
+def accepts_parameter(kind: str, name: str, param: str) -> Optional[bool]:
+    """Whether plug-in ``name`` of ``kind`` ("tracker" or "enhancer") takes keyword ``param``;
+    None when its factory's signature cannot be read."""
+    registry = TRACKERS if kind == "tracker" else ENHANCERS
+    try:
+        return param in inspect.signature(registry.get(name).factory).parameters
+    except (TypeError, ValueError):
+        return None
