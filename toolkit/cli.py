@@ -261,6 +261,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--start", type=int, default=0, help="0-based index of the frame to initialise on (default: 0)")
     p.add_argument("--out", type=Path, help="output folder (default: runs/track/<video>_<tracker>_<enhancer>)")
     p.add_argument("--show", action="store_true", help="show the annotated frames in a window (needs a display)")
+    p.add_argument("--no-video", action="store_true",
+                   help="write no annotated.mp4 (and draw nothing unless --show): the onboard setting, whose "
+                        "effective FPS is then the pipeline's")
     p.add_argument("--max-latency-ms", type=float, metavar="L",
                    help="live sources only: drop frames older than L ms, always processing the newest; also the "
                         "budget the summary checks (default budget: 33 ms)")
@@ -591,10 +594,10 @@ def cmd_track(args) -> int:
     stem = f"camera{args.video.strip()}" if args.video.strip().isdigit() else (Path(args.video).stem or "video")
     out = args.out if args.out is not None else DEFAULT_RESULTS / "track" / f"{stem}_{args.tracker}_{args.enhancer}"
     summary = track_video(args.video, spec, init_box, out, start=args.start, show=args.show,
-                          max_latency_ms=args.max_latency_ms)
+                          max_latency_ms=args.max_latency_ms, video_out=not args.no_video)
     for line in summary.lines():
         print(line)
-    print(f"outputs: {out}/boxes.txt, latency.csv, annotated.mp4")
+    print(f"outputs: {out}/boxes.txt, latency.csv" + ("" if args.no_video else ", annotated.mp4"))
     return 0
 
 

@@ -258,7 +258,7 @@ class TrackSummary:
 
 def track_video(video: str, spec, init_box, out: Path, start: int = 0, show: bool = False,
                 max_latency_ms: Optional[float] = None, budget_ms: Optional[float] = None,
-                fps: Optional[float] = None) -> TrackSummary:
+                fps: Optional[float] = None, video_out: bool = True) -> TrackSummary:
     """Track ``spec`` (a :class:`toolkit.runner.RunSpec`) from ``init_box`` on frame ``start`` of ``video``."""
     from toolkit.runner import GroupStepper
 
@@ -322,11 +322,14 @@ def track_video(video: str, spec, init_box, out: Path, start: int = 0, show: boo
             boxes.append(box)
             rows.append((index, decode_seconds * 1e3, step.enhancer_seconds * 1e3, step.tracker_seconds * 1e3,
                          total * 1e3))
+            if not (video_out or show):  # onboard use: no drawing, no second enhancement for the view
+                continue
             image = draw_box(frame, box)
             if side_by_side:
                 view = display_enhancer(frame) if display_enhancer is not None else step.view
                 image = np.concatenate([image, draw_box(view, box)], axis=1)
-            writer.write(image)
+            if video_out:
+                writer.write(image)
             if show:
                 cv2.imshow("toolkit track", image)
                 if cv2.waitKey(1) & 0xFF in (27, ord("q")):

@@ -154,6 +154,14 @@ def test_onnxruntime_backend_tracks_like_run_and_like_torch(night, tmp_path, cap
     assert np.abs(ours - read_boxes(folders["torch"] / "S0601.txt")).max() < 1.0
 
 
+def test_no_video_writes_no_mp4_and_tracks_the_same(person11, tmp_path, capsys):
+    assert track(person11, "nanotrack", "darklighter", "patch", PERSON11_INIT, tmp_path / "a") == 0
+    assert track(person11, "nanotrack", "darklighter", "patch", PERSON11_INIT, tmp_path / "b", "--no-video") == 0
+    assert sorted(p.name for p in (tmp_path / "b").iterdir()) == ["boxes.txt", "latency.csv"]
+    assert np.array_equal(read_boxes(tmp_path / "a" / "boxes.txt"), read_boxes(tmp_path / "b" / "boxes.txt"))
+    capsys.readouterr()
+
+
 def test_start_skips_earlier_frames(night, tmp_path, capsys):
     init = box_arg(night["gt"][5])
     assert track(night["frames_dir"], "kcf", "identity", "roi", init, tmp_path, "--start", "5") == 0
