@@ -50,3 +50,36 @@ def _isolated_cache(tmp_path_factory):
     if "TOOLKIT_CACHE" not in os.environ:
         os.environ["TOOLKIT_CACHE"] = str(tmp_path_factory.mktemp("toolkit-cache"))
     yield
+
+
+def assert_killed_run_resumes(cmd: list[str], folder: Path, timeout: float) -> None:
+    """Start ``toolkit run`` (``cmd``: ``python -m toolkit run …`` on the ``rendered`` dataset), SIGKILL it
+    once a first sequence's result exists, then check that every result left is complete, that a
+    rerun in this process finishes the rest without redoing those, and that no temporary is left."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    from toolkit.cli import main
+    from toolkit.io import read_boxes
+    from toolkit.registry import create_dataset
+
+    assert cmd[:4] == [sys.executable, "-m", "toolkit", "run"]
+    proc = subprocess.Popen(cmd, cwd=REPO, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.time() + timeout
+    while not list(folder.glob("render*[0-9].txt")) and time.time() < deadline and proc.poll() is None:
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    dataset = create_dataset("rendered")
+    finished = [s for s in dataset if (folder / f"{s.name}.txt").exists()]
+    assert 1 <= len(finished) < len(dataset), "the kill should land between sequences"
+    for seq in finished:  # whatever exists is complete
+        assert len(read_boxes(folder / f"{seq.name}.txt")) == len(seq)
+    stamps = {s.name: (folder / f"{s.name}.txt").stat().st_mtime_ns for s in finished}
+    assert main(cmd[3:]) == 0
+    for seq in dataset:
+        assert len(read_boxes(folder / f"{seq.name}.txt")) == len(seq)
+    assert stamps == {s.name: (folder / f"{s.name}.txt").stat().st_mtime_ns for s in finished}  # skipped
+    assert not list(folder.glob(".*.tmp"))

@@ -75,3 +75,13 @@ def test_day_to_night_gap_for_csrt(twins, tmp_path):
         report = evaluate(dataset, tmp_path / dataset.name)
         scores[dataset.name] = report["runs"]["csrt_identity"]["overall"]["success_auc"]
     assert scores["synthdark"] < scores["synthdark_day"] - 0.1, scores
+
+
+def test_training_frames_refuse_the_benchmark_seed(tmp_path):
+    from datasets.synthdark import TRAINING_SEED, training_frames
+    from toolkit.errors import ToolkitError
+
+    assert TRAINING_SEED != 0
+    with pytest.raises(ToolkitError, match="seed 0 is the synthdark benchmark"):
+        training_frames(tmp_path / "frames", seed=0)
+    assert not (tmp_path / "frames").exists()  # refused before rendering or writing anything

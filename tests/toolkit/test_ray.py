@@ -11,14 +11,13 @@ import signal
 import subprocess
 import sys
 import tempfile
-import time
 from pathlib import Path
 
 import numpy as np
 import pytest
 import ray
 
-from tests.conftest import REPO, shared_path
+from tests.conftest import REPO, assert_killed_run_resumes, shared_path
 from toolkit.cli import main
 from toolkit.io import read_boxes
 from toolkit.ray_executor import RayExecutor, ShippedFiles, init_ray
@@ -197,24 +196,7 @@ def test_killed_driver_leaves_no_partial_file_and_resumes(ray_address, tmp_path)
     # the driver joins the module's instance; 2 CPUs per job make the sequences run one after another
     cmd = [sys.executable, "-m", "toolkit", "run", "--tracker", "mil", "--dataset", "rendered", "--results",
            str(tmp_path), "--executor", "ray", "--ray-address", ray_address, "--cpus-per-job", "2", "--no-progress"]
-    folder = tmp_path / "rendered" / "mil_identity"
-    proc = subprocess.Popen(cmd, cwd=REPO, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    deadline = time.time() + 180
-    while not list(folder.glob("render*[0-9].txt")) and time.time() < deadline and proc.poll() is None:
-        time.sleep(0.05)
-    proc.send_signal(signal.SIGKILL)
-    proc.wait()
-    dataset = create_dataset("rendered")
-    finished = [s for s in dataset if (folder / f"{s.name}.txt").exists()]
-    assert 1 <= len(finished) < len(dataset), "the kill should land between sequences"
-    for seq in finished:  # whatever exists is complete
-        assert len(read_boxes(folder / f"{seq.name}.txt")) == len(seq)
-    stamps = {s.name: (folder / f"{s.name}.txt").stat().st_mtime_ns for s in finished}
-    assert main(cmd[3:]) == 0
-    for seq in dataset:
-        assert len(read_boxes(folder / f"{seq.name}.txt")) == len(seq)
-    assert stamps == {s.name: (folder / f"{s.name}.txt").stat().st_mtime_ns for s in finished}  # skipped
-    assert not list(folder.glob(".*.tmp"))
+    assert_killed_run_resumes(cmd, tmp_path / "rendered" / "mil_identity", timeout=180)
 
 
 # -- input errors ------------------------------------------------------------------------------------

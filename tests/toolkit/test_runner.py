@@ -2,15 +2,13 @@
 
 from __future__ import annotations
 
-import signal
-import subprocess
 import sys
-import time
 
 import cv2
 import numpy as np
 import pytest
 
+from tests.conftest import assert_killed_run_resumes
 from toolkit.cli import main
 from toolkit.io import read_boxes
 from toolkit.registry import create_dataset
@@ -49,24 +47,7 @@ def test_workers_2_equals_workers_1(rendered, tmp_path):
 def test_killed_run_leaves_no_partial_file_and_resumes(tmp_path):
     cmd = [sys.executable, "-m", "toolkit", "run", "--tracker", "mil", "--dataset", "rendered", "--results", str(tmp_path),
            "--no-progress"]
-    folder = tmp_path / "rendered" / "mil_identity"
-    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    deadline = time.time() + 120
-    while not (folder / "render01.txt").exists() and time.time() < deadline and proc.poll() is None:
-        time.sleep(0.05)
-    proc.send_signal(signal.SIGKILL)
-    proc.wait()
-    dataset = create_dataset("rendered")
-    finished = [s for s in dataset if (folder / f"{s.name}.txt").exists()]
-    assert 1 <= len(finished) < len(dataset), "the kill should land between sequences"
-    for seq in finished:  # whatever exists is complete
-        assert len(read_boxes(folder / f"{seq.name}.txt")) == len(seq)
-    first = (folder / "render01.txt").stat().st_mtime_ns
-    assert main(cmd[3:]) == 0
-    assert (folder / "render01.txt").stat().st_mtime_ns == first  # finished sequence was skipped
-    for seq in dataset:
-        assert len(read_boxes(folder / f"{seq.name}.txt")) == len(seq)
-    assert not list(folder.glob(".*.tmp"))
+    assert_killed_run_resumes(cmd, tmp_path / "rendered" / "mil_identity", timeout=120)
 
 
 def test_roi_window_is_square_and_clipped():
