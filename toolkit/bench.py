@@ -42,6 +42,16 @@ def synthetic_results(sequences: int, frames: int, runs: int, seed: int = 0):
     return gts, outs
 
 
+def _numba_layer_started() -> bool:
+    import numba
+
+    try:
+        numba.threading_layer()
+        return True
+    except ValueError:  # no parallel region has run yet in this process
+        return False
+
+
 def _time(fn, repeat: int = 3) -> float:
     best = float("inf")
     for _ in range(repeat):
@@ -230,9 +240,13 @@ def bench_lime(repeat: int = 5) -> int:
         return 1
     day = cv2.imread(str(lime_dir / "1.png"))
     night = cv2.imread(str(night_dir / "00001.jpg"))
+    import numba
+
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
-    print(f"lime: alpha 0.15, strategy III (sigma 2), eps 1e-3; best of {repeat}; "
-          f"load average {load:.2f} on {os.cpu_count()} CPUs")
+    threads = numba.get_num_threads()
+    print(f"lime: alpha 0.15, strategy III (sigma 2), eps 1e-3; best of {repeat} (multigrid: {2 * repeat}); "
+          f"load average {load:.2f} on {os.cpu_count()} CPUs; numba {threads} thread(s), "
+          f"{numba.threading_layer() if _numba_layer_started() else 'threading layer not started yet'}")
     alpha, worst = 0.15, 0.0
 
     def system(bgr):
@@ -265,13 +279,20 @@ def bench_lime(repeat: int = 5) -> int:
         ref = lime_solver.solve_direct(t_hat, a_h, a_v, alpha)
         err = float(np.linalg.norm(fast - ref) / np.linalg.norm(ref))
         worst = max(worst, err)
-        t_fast = _time(refine(lime_solver.solve_multigrid, t_hat), repeat)
-        t_frame = _time(lambda: enhancer(bgr), repeat)
+        t_fast = _time(refine(lime_solver.solve_multigrid, t_hat), 2 * repeat)
+        t_frame = _time(lambda: enhancer(bgr), 2 * repeat)
+        one = ""
+        if threads > 1:  # the same solve on one thread (as in the runner's worker processes)
+            numba.set_num_threads(1)
+            try:
+                one = f"   frame on 1 thread {_time(lambda: enhancer(bgr), 2 * repeat) * 1000:6.1f} ms"
+            finally:
+                numba.set_num_threads(threads)
         ratio = (f"   {t_loop / t_fast:5.1f}x faster than the loop port, {t_direct / t_fast:4.1f}x than the "
                  f"reference" if label == "255×255" else "")
         print(f"    {label:<14} refine {t_fast * 1000:7.1f} ms   frame {t_frame * 1000:7.1f} ms   "
               f"{info['iterations']:2d} iterations   rel. error {err:.1e} (guaranteed ≤ {info['residual']:.1e})"
-              f"{ratio}")
+              f"{one}{ratio}")
     print("  relative error on every LIME image (long side 512) and night crops:")
     cases = {p.stem: cv2.imread(str(p)) for p in sorted(lime_dir.glob("*.png"), key=lambda p: int(p.stem))}
     cases = {k: cv2.resize(v, None, fx=512 / max(v.shape[:2]), fy=512 / max(v.shape[:2]),

@@ -311,7 +311,7 @@ def _init_worker() -> None:
 
 
 def set_thread_count(threads: int) -> None:
-    """Let every numeric library in this process use ``threads`` threads (call before torch/numba load)."""
+    """Let every numeric library in this process use ``threads`` threads (call before torch loads)."""
     import os
 
     import cv2
@@ -319,6 +319,23 @@ def set_thread_count(threads: int) -> None:
     for variable in THREAD_VARIABLES:
         os.environ[variable] = str(threads)
     cv2.setNumThreads(threads)
+    _set_numba_threads(threads)
+
+
+def _set_numba_threads(threads: int) -> None:
+    """Once numba has loaded, NUMBA_NUM_THREADS must keep the value it loaded with: kernels from its
+    cache start the thread pool with that many threads, and at its next configuration reload (before
+    any compilation) it refuses to see the variable changed. So restore the variable and use fewer
+    of the pool's threads instead (``numba.set_num_threads``, per calling thread)."""
+    import os
+    import sys
+
+    numba = sys.modules.get("numba")
+    if numba is None:  # it will read the variable when it loads
+        return
+    loaded = numba.config.NUMBA_NUM_THREADS
+    os.environ["NUMBA_NUM_THREADS"] = str(loaded)
+    numba.set_num_threads(max(1, min(threads, loaded)))
 
 
 def _job(specs: list[RunSpec], sequence: Sequence) -> tuple[str, list[SequenceResult]]:

@@ -40,19 +40,19 @@ def _bm3d_available() -> bool:
         return False
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, parallel=True)
 def _max_rgb(bgr):  # T̂ = max over channels / 255, one pass (numpy's max + astype + divide take three)
     out = np.empty(bgr.shape[:2], np.float64)
-    for i in range(bgr.shape[0]):
+    for i in nb.prange(bgr.shape[0]):
         for j in range(bgr.shape[1]):
             out[i, j] = max(bgr[i, j, 0], bgr[i, j, 1], bgr[i, j, 2]) / 255.0
     return out
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, parallel=True)
 def _recompose(bgr, t, floor, gamma):  # round(clip(S / max(T, floor)^γ, 0, 1) · 255), the same operations
     out = np.empty_like(bgr)
-    for i in range(bgr.shape[0]):
+    for i in nb.prange(bgr.shape[0]):
         for j in range(bgr.shape[1]):
             tg = max(t[i, j], floor) ** gamma
             for c in range(3):

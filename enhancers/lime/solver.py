@@ -29,11 +29,18 @@ apart. Measured at 271×287 (LIME image 1): Jacobi-PCG has 10 % error after 400 
 CG preconditioned and warm-started by the DCT solve of the constant-weight problem (geometric-mean
 weight) still has 1.2e-3 error after 300; point red-black Gauss–Seidel aggregation V-cycles need
 30–50 PCG iterations (point smoothing fails on the strongly anisotropic couplings along edges).
-Line smoothing plus the K-cycle gets below 1e-3 in 6–9 iterations. Tried and dropped (measured): numba
-``parallel=True`` sweeps (3–7× *slower* on this shared 2-core machine), a V-cycle instead of the K-cycle
-(12–28 iterations), no column sweeps on the fine level (43 iterations), no post-smoothing (13),
-other coarsest sizes / K-cycle thresholds (no gain), a masked contiguous column sweep (no gain at
-960×540, memory-bound). See ``toolkit.bench.bench_lime``.
+Line smoothing plus the K-cycle gets below 1e-3 in 6–9 iterations. Tried and dropped (measured): a
+V-cycle instead of the K-cycle (12–28 iterations), no column sweeps on the fine level (43 iterations),
+no post-smoothing (13), other coarsest sizes / K-cycle thresholds (no gain). The column sweeps compute
+every column along memory and keep one parity (:func:`_column_piece`); an earlier trial found no gain
+in that because numba's wrap-around test on signed ``[j − 1]`` indices kept the loop from vectorising.
+
+Threads: the levels of ≥ PARALLEL_MIN unknowns run on numba's threads (the runner's worker processes
+set one). On the quiet 2-core machine two threads take a 960×540 frame from ~170 to ~115 ms and a
+287² patch from ~28 to ~23.5 ms; an earlier trial measured them 3–7× *slower*, but it ran beside two
+training processes, where a parallel region waits on a descheduled thread. The pieces are fixed by
+the array shapes, so the result is the same bits on any number of threads (tested). See
+``toolkit.bench.bench_lime``.
 """
 
 from __future__ import annotations
@@ -62,13 +69,13 @@ def _window_sum(g: np.ndarray, kernel: np.ndarray) -> np.ndarray:
     return cv2.sepFilter2D(g, cv2.CV_64F, kernel, kernel, borderType=cv2.BORDER_CONSTANT)
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, parallel=True)
 def _window_weights(windowed, ones_r, ones_c, eps, gradient, eps2):
     """ones_r[i]·ones_c[j] / (|windowed| + eps), further divided by (|gradient| + eps2) when a gradient
-    is given (one pass instead of numpy's five temporaries)."""
+    is given (one pass instead of numpy's five temporaries; a row per piece on numba's threads)."""
     h, w = windowed.shape
     out = np.empty((h, w))
-    for i in range(h):
+    for i in nb.prange(h):
         for j in range(w):
             d = abs(windowed[i, j]) + eps
             if gradient.shape[0] > 0:
@@ -134,21 +141,20 @@ def _edge_arrays(a_h: np.ndarray, a_v: np.ndarray, alpha: float) -> tuple[np.nda
     return east, south
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, parallel=True)
 def _edge_arrays_both(a_h, a_v, alpha):
     """:func:`_edge_arrays` in one pass, with float32 copies for the multigrid hierarchy."""
     h, w = a_v.shape[0] + 1, a_h.shape[1] + 1
     # np.empty, not np.zeros: calloc'ed pages would be faulted in afresh on every call
     east, south = np.empty((h, w)), np.empty((h, w))
     e32, s32 = np.empty((h, w), np.float32), np.empty((h, w), np.float32)
-    for i in range(h):
+    for i in nb.prange(h):
         for j in range(w - 1):
             v = alpha * a_h[i, j]
             east[i, j] = v
             e32[i, j] = v
         east[i, w - 1] = 0.0
         e32[i, w - 1] = 0.0
-    for i in range(h):
         for j in range(w):
             v = alpha * a_v[i, j] if i < h - 1 else 0.0
             south[i, j] = v
@@ -229,44 +235,13 @@ def solve_direct_loop(t_hat: np.ndarray, a_h: np.ndarray, a_v: np.ndarray, alpha
 def _apply(x, mass, east, south, y):
     """y = A x. Boundaries peeled and the vertical couplings added row-wise, so that every inner loop
     runs branch-free along memory (vectorised)."""
-    h, w = x.shape
-    for i in range(h):
-        if w == 1:
-            y[i, 0] = mass[i, 0] * x[i, 0]
-        else:
-            y[i, 0] = mass[i, 0] * x[i, 0] + east[i, 0] * (x[i, 0] - x[i, 1])
-            for j in range(1, w - 1):
-                xc = x[i, j]
-                y[i, j] = (mass[i, j] * xc + east[i, j] * (xc - x[i, j + 1])
-                           + east[i, j - 1] * (xc - x[i, j - 1]))
-            y[i, w - 1] = mass[i, w - 1] * x[i, w - 1] + east[i, w - 2] * (x[i, w - 1] - x[i, w - 2])
-        if i + 1 < h:
-            for j in range(w):
-                y[i, j] += south[i, j] * (x[i, j] - x[i + 1, j])
-        if i > 0:
-            for j in range(w):
-                y[i, j] += south[i - 1, j] * (x[i, j] - x[i - 1, j])
+    _apply_rows(x, mass, east, south, y, 0, x.shape[0], False)
 
 
 @nb.njit(cache=True, fastmath=True)
 def _apply_unit(x, east, south, y):
     """y = A x for the fine level, whose mass is 1 (no mass array to stream)."""
-    h, w = x.shape
-    for i in range(h):
-        if w == 1:
-            y[i, 0] = x[i, 0]
-        else:
-            y[i, 0] = x[i, 0] + east[i, 0] * (x[i, 0] - x[i, 1])
-            for j in range(1, w - 1):
-                xc = x[i, j]
-                y[i, j] = xc + east[i, j] * (xc - x[i, j + 1]) + east[i, j - 1] * (xc - x[i, j - 1])
-            y[i, w - 1] = x[i, w - 1] + east[i, w - 2] * (x[i, w - 1] - x[i, w - 2])
-        if i + 1 < h:
-            for j in range(w):
-                y[i, j] += south[i, j] * (x[i, j] - x[i + 1, j])
-        if i > 0:
-            for j in range(w):
-                y[i, j] += south[i - 1, j] * (x[i, j] - x[i - 1, j])
+    _apply_rows(x, east, east, south, y, 0, x.shape[0], True)
 
 
 @nb.njit(cache=True, fastmath=True)
@@ -297,11 +272,13 @@ def _apply_dots3(c2, mass, east, south, v2, v1, r2):
     return a, b, d
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, parallel=True)
 def _diagonal(mass, east, south):
     h, w = mass.shape
-    d = mass.copy()
-    for i in range(h):
+    d = np.empty_like(mass)
+    for i in nb.prange(h):
+        for j in range(w):
+            d[i, j] = mass[i, j]
         for j in range(w):
             if j + 1 < w:
                 d[i, j] += east[i, j]
@@ -314,20 +291,21 @@ def _diagonal(mass, east, south):
     return d
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, parallel=True)
 def _coarsen(mass, east, south):
     h, w = mass.shape
     hc, wc = (h + 1) // 2, (w + 1) // 2
     mc = np.zeros((hc, wc), mass.dtype)
     ec = np.zeros((hc, wc), mass.dtype)
     sc = np.zeros((hc, wc), mass.dtype)
-    for i in range(h):
-        for j in range(w):
-            mc[i >> 1, j >> 1] += mass[i, j]
-            if (j & 1) == 1 and j + 1 < w:
-                ec[i >> 1, j >> 1] += east[i, j]
-            if (i & 1) == 1 and i + 1 < h:
-                sc[i >> 1, j >> 1] += south[i, j]
+    for ic in nb.prange(hc):  # a coarse row (two fine rows, in order) per piece
+        for i in range(2 * ic, min(h, 2 * ic + 2)):
+            for j in range(w):
+                mc[ic, j >> 1] += mass[i, j]
+                if (j & 1) == 1 and j + 1 < w:
+                    ec[ic, j >> 1] += east[i, j]
+                if (i & 1) == 1 and i + 1 < h:
+                    sc[ic, j >> 1] += south[i, j]
     return mc, ec, sc
 
 
@@ -338,21 +316,7 @@ def _residual_restrict(x, b, mass, east, south, rc):
     rc[:] = 0.0
     t = np.empty(w, x.dtype)
     for i in range(h):
-        if w == 1:
-            t[0] = b[i, 0] - mass[i, 0] * x[i, 0]
-        else:
-            t[0] = b[i, 0] - mass[i, 0] * x[i, 0] - east[i, 0] * (x[i, 0] - x[i, 1])
-            for j in range(1, w - 1):
-                xc = x[i, j]
-                t[j] = (b[i, j] - mass[i, j] * xc - east[i, j] * (xc - x[i, j + 1])
-                        - east[i, j - 1] * (xc - x[i, j - 1]))
-            t[w - 1] = b[i, w - 1] - mass[i, w - 1] * x[i, w - 1] - east[i, w - 2] * (x[i, w - 1] - x[i, w - 2])
-        if i + 1 < h:
-            for j in range(w):
-                t[j] -= south[i, j] * (x[i, j] - x[i + 1, j])
-        if i > 0:
-            for j in range(w):
-                t[j] -= south[i - 1, j] * (x[i, j] - x[i - 1, j])
+        _residual_row(x, b, mass, east, south, t, i)
         ic = i >> 1
         for jc in range(w >> 1):
             rc[ic, jc] += t[2 * jc] + t[2 * jc + 1]
@@ -368,7 +332,7 @@ def _prolong_add(x, xc):
             x[i, j] += xc[i >> 1, j >> 1]
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, parallel=True)
 def _row_factors(d, east):
     """Thomas-algorithm factors of every row's tridiagonal block (they depend on the level's operator
     only, so each sweep is left with multiply-adds, no divisions); eight rows at a time, whose
@@ -376,7 +340,8 @@ def _row_factors(d, east):
     h, w = d.shape
     row_inv = np.empty((h, w), d.dtype)
     row_c = np.empty((h, w), d.dtype)
-    for i0 in range(0, h, 8):
+    for k in nb.prange((h + 7) // 8):
+        i0 = 8 * k
         i1 = min(i0 + 8, h)
         for i in range(i0, i1):
             row_inv[i, 0] = 1.0 / d[i, 0]
@@ -389,18 +354,23 @@ def _row_factors(d, east):
     return row_inv, row_c
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, parallel=True)
 def _column_factors(d, south):
     h, w = d.shape
     col_inv = np.empty((h, w), d.dtype)
     col_c = np.empty((h, w), d.dtype)
-    for j in range(w):
-        col_inv[0, j] = 1.0 / d[0, j]
-        col_c[0, j] = south[0, j] * col_inv[0, j]
-    for i in range(1, h):
-        for j in range(w):
-            col_inv[i, j] = 1.0 / (d[i, j] - south[i - 1, j] * col_c[i - 1, j])
-            col_c[i, j] = south[i, j] * col_inv[i, j]
+    n, width = _column_chunks(w)
+    for k in nb.prange(n):  # pieces of columns, each swept row by row along memory
+        # unsigned: no wrap-around test, vectorised (see _column_piece)
+        j0 = np.uint64(min(w, k * width))
+        j1 = np.uint64(min(w, k * width + width))
+        for j in range(j0, j1):
+            col_inv[0, j] = 1.0 / d[0, j]
+            col_c[0, j] = south[0, j] * col_inv[0, j]
+        for i in range(1, h):
+            for j in range(j0, j1):
+                col_inv[i, j] = 1.0 / (d[i, j] - south[i - 1, j] * col_c[i - 1, j])
+                col_c[i, j] = south[i, j] * col_inv[i, j]
     return col_inv, col_c
 
 
@@ -425,8 +395,8 @@ def _row_line(x, b, east, south, inv, c, i):
 def _row_lines(x, b, east, south, inv, c, first):
     """Gauss–Seidel on whole rows of one parity (zebra): each row is a tridiagonal solve. Rows of one
     parity only read rows of the other, so they are solved in place, in any order; interior ones four
-    at a time, interleaved, so that the four Thomas recurrences overlap instead of waiting on each
-    other's latency (~2.5× faster than one row at a time)."""
+    at a time, interleaved (:func:`_row_quad`), so that the four Thomas recurrences overlap instead of
+    waiting on each other's latency (~2.5× faster than one row at a time)."""
     h, w = x.shape
     i = first
     while i < h:
@@ -434,90 +404,54 @@ def _row_lines(x, b, east, south, inv, c, first):
             _row_line(x, b, east, south, inv, c, i)
             i += 2
             continue
-        # four interior rows i, i+2, i+4, i+6 of one parity, interleaved: independent recurrences
-        i0, i1, i2, i3 = i, i + 2, i + 4, i + 6
-        x[i0, 0] = (b[i0, 0] + south[i0 - 1, 0] * x[i0 - 1, 0] + south[i0, 0] * x[i0 + 1, 0]) * inv[i0, 0]
-        x[i1, 0] = (b[i1, 0] + south[i1 - 1, 0] * x[i1 - 1, 0] + south[i1, 0] * x[i1 + 1, 0]) * inv[i1, 0]
-        x[i2, 0] = (b[i2, 0] + south[i2 - 1, 0] * x[i2 - 1, 0] + south[i2, 0] * x[i2 + 1, 0]) * inv[i2, 0]
-        x[i3, 0] = (b[i3, 0] + south[i3 - 1, 0] * x[i3 - 1, 0] + south[i3, 0] * x[i3 + 1, 0]) * inv[i3, 0]
-        for j in range(1, w):
-            x[i0, j] = (b[i0, j] + south[i0 - 1, j] * x[i0 - 1, j] + south[i0, j] * x[i0 + 1, j]
-                        + east[i0, j - 1] * x[i0, j - 1]) * inv[i0, j]
-            x[i1, j] = (b[i1, j] + south[i1 - 1, j] * x[i1 - 1, j] + south[i1, j] * x[i1 + 1, j]
-                        + east[i1, j - 1] * x[i1, j - 1]) * inv[i1, j]
-            x[i2, j] = (b[i2, j] + south[i2 - 1, j] * x[i2 - 1, j] + south[i2, j] * x[i2 + 1, j]
-                        + east[i2, j - 1] * x[i2, j - 1]) * inv[i2, j]
-            x[i3, j] = (b[i3, j] + south[i3 - 1, j] * x[i3 - 1, j] + south[i3, j] * x[i3 + 1, j]
-                        + east[i3, j - 1] * x[i3, j - 1]) * inv[i3, j]
-        for j in range(w - 2, -1, -1):
-            x[i0, j] += c[i0, j] * x[i0, j + 1]
-            x[i1, j] += c[i1, j] * x[i1, j + 1]
-            x[i2, j] += c[i2, j] * x[i2, j + 1]
-            x[i3, j] += c[i3, j] * x[i3, j + 1]
+        _row_quad(x, b, east, south, inv, c, i, i + 2, i + 4, i + 6)
         i += 8
 
 
 @nb.njit(cache=True, fastmath=True)
-def _column_lines_strided(x, b, east, south, inv, c, first):
-    """Zebra Gauss–Seidel on columns of one parity, all swept together row by row so that memory
-    access stays row-major (columns of one parity do not couple)."""
-    h, w = x.shape
-    for i in range(h):
-        for j in range(first, w, 2):
-            rhs = b[i, j]
-            if j > 0:
-                rhs += east[i, j - 1] * x[i, j - 1]
-            if j + 1 < w:
-                rhs += east[i, j] * x[i, j + 1]
-            if i > 0:
-                rhs += south[i - 1, j] * x[i - 1, j]
-            x[i, j] = rhs * inv[i, j]
-    for i in range(h - 2, -1, -1):
-        for j in range(first, w, 2):
-            x[i, j] += c[i, j] * x[i + 1, j]
+def _column_piece(x, b, east, south, inv, c, first, j0, j1, t):
+    """Zebra Gauss–Seidel on the columns of parity ``first`` in [j0, j1) (j0 even), all swept together
+    row by row so that memory access stays row-major: each row's elimination step is computed for
+    every column of the piece along memory and kept for this parity's columns only (their
+    neighbours, of the other parity, are read but not written in this pass). ``t`` has one entry per
+    column of the level.
 
-
-@nb.njit(cache=True, fastmath=True)
-def _column_lines_masked(x, b, east, south, inv, c, first, t):
-    """The same sweep computed for every column along memory (vectorised) and kept for this parity's
-    columns only: twice the arithmetic, no strided access. Faster while a level fits in cache."""
+    The column indices are unsigned on purpose: with a signed start that numba cannot prove
+    non-negative, every ``[j − 1]`` carries a wrap-around test that stops LLVM vectorising the loop
+    (measured 3× slower)."""
     h, w = x.shape
+    one = np.uint64(1)
+    lo, hi, wu = np.uint64(j0), np.uint64(j1), np.uint64(w)
+    inner_lo, inner_hi = max(lo, one), min(hi, wu - one)  # columns with both horizontal neighbours
     for i in range(h):
-        # every column's elimination step from the current x (contiguous, vectorised), then only
-        # this parity's columns kept: their neighbours (other parity) are not touched in this pass
         if w == 1:
             t[0] = b[i, 0]
         else:
-            t[0] = b[i, 0] + east[i, 0] * x[i, 1]
-            for j in range(1, w - 1):
-                t[j] = b[i, j] + east[i, j - 1] * x[i, j - 1] + east[i, j] * x[i, j + 1]
-            t[w - 1] = b[i, w - 1] + east[i, w - 2] * x[i, w - 2]
+            if j0 == 0:
+                t[0] = b[i, 0] + east[i, 0] * x[i, 1]
+            for j in range(inner_lo, inner_hi):
+                t[j] = b[i, j] + east[i, j - one] * x[i, j - one] + east[i, j] * x[i, j + one]
+            if j1 == w:
+                t[w - 1] = b[i, w - 1] + east[i, w - 2] * x[i, w - 2]
         if i > 0:
-            for j in range(w):
+            for j in range(lo, hi):
                 t[j] = (t[j] + south[i - 1, j] * x[i - 1, j]) * inv[i, j]
         else:
-            for j in range(w):
+            for j in range(lo, hi):
                 t[j] = t[j] * inv[i, j]
-        for j in range(first, w, 2):
+        for j in range(lo + np.uint64(first), hi, np.uint64(2)):
             x[i, j] = t[j]
     for i in range(h - 2, -1, -1):
-        for j in range(w):
+        for j in range(lo, hi):
             t[j] = x[i, j] + c[i, j] * x[i + 1, j]
-        for j in range(first, w, 2):
+        for j in range(lo + np.uint64(first), hi, np.uint64(2)):
             x[i, j] = t[j]
-
-
-# levels up to this size (in cache) sweep columns masked and vectorised, larger ones strided
-COLUMN_MASKED_MAX = 200000
 
 
 @nb.njit(cache=True)
 def _column_lines(x, b, east, south, inv, c, first):
-    """Zebra Gauss–Seidel on the columns of one parity (they do not couple)."""
-    if x.size <= COLUMN_MASKED_MAX:
-        _column_lines_masked(x, b, east, south, inv, c, first, np.empty(x.shape[1], x.dtype))
-    else:
-        _column_lines_strided(x, b, east, south, inv, c, first)
+    """Zebra Gauss–Seidel on the columns of one parity (they do not couple), on one thread."""
+    _column_piece(x, b, east, south, inv, c, first, 0, x.shape[1], np.empty(x.shape[1], x.dtype))
 
 
 @nb.njit(cache=True, fastmath=True)
@@ -529,6 +463,331 @@ def _dot(a, b):
         for j in range(w):
             s += a[i, j] * b[i, j]
     return s
+
+
+# -- the large levels on numba's threads ------------------------------------------------------------
+# Levels of at least PARALLEL_MIN unknowns (the fine level and the next one or two) run their sweeps
+# and vector operations on numba's threads (``numba.set_num_threads`` / NUMBA_NUM_THREADS; the
+# runner's worker processes set 1); smaller ones stay on one (with the limit at 4096 the 287² and
+# 960×540 timings were no better). The work is cut into pieces fixed by the array's shape alone
+# (blocks of ROW_BLOCK rows, pieces of columns) and sums are taken per piece, then added
+# in order: the result is the same bits on any number of threads.
+PARALLEL_MIN = 16384
+ROW_BLOCK = 8
+
+
+@nb.njit(cache=True)
+def _n_blocks(h):
+    return (h + ROW_BLOCK - 1) // ROW_BLOCK
+
+
+@nb.njit(cache=True)
+def _sum(parts):
+    s = 0.0
+    for v in parts:
+        s += v
+    return s
+
+
+@nb.njit(cache=True, fastmath=True)
+def _dot_rows(a, b, i0, i1):
+    s = 0.0
+    for i in range(i0, i1):
+        for j in range(a.shape[1]):
+            s += a[i, j] * b[i, j]
+    return s
+
+
+@nb.njit(cache=True, fastmath=True, parallel=True)
+def _dot_par(a, b):
+    h = a.shape[0]
+    parts = np.empty(_n_blocks(h))
+    for k in nb.prange(_n_blocks(h)):
+        parts[k] = _dot_rows(a, b, k * ROW_BLOCK, min(h, (k + 1) * ROW_BLOCK))
+    return _sum(parts)
+
+
+@nb.njit(cache=True)
+def _dot_any(a, b):
+    return _dot_par(a, b) if a.size >= PARALLEL_MIN else _dot(a, b)
+
+
+@nb.njit(cache=True, fastmath=True)
+def _apply_rows(x, mass, east, south, y, i0, i1, unit):
+    """Rows i0..i1−1 of y = A x (``unit``: the mass is 1 and ``mass`` is not read)."""
+    h, w = x.shape
+    for i in range(i0, i1):
+        if w == 1:
+            y[i, 0] = x[i, 0] if unit else mass[i, 0] * x[i, 0]
+        elif unit:
+            y[i, 0] = x[i, 0] + east[i, 0] * (x[i, 0] - x[i, 1])
+            for j in range(1, w - 1):
+                xc = x[i, j]
+                y[i, j] = xc + east[i, j] * (xc - x[i, j + 1]) + east[i, j - 1] * (xc - x[i, j - 1])
+            y[i, w - 1] = x[i, w - 1] + east[i, w - 2] * (x[i, w - 1] - x[i, w - 2])
+        else:
+            y[i, 0] = mass[i, 0] * x[i, 0] + east[i, 0] * (x[i, 0] - x[i, 1])
+            for j in range(1, w - 1):
+                xc = x[i, j]
+                y[i, j] = (mass[i, j] * xc + east[i, j] * (xc - x[i, j + 1])
+                           + east[i, j - 1] * (xc - x[i, j - 1]))
+            y[i, w - 1] = mass[i, w - 1] * x[i, w - 1] + east[i, w - 2] * (x[i, w - 1] - x[i, w - 2])
+        if i + 1 < h:
+            for j in range(w):
+                y[i, j] += south[i, j] * (x[i, j] - x[i + 1, j])
+        if i > 0:
+            for j in range(w):
+                y[i, j] += south[i - 1, j] * (x[i, j] - x[i - 1, j])
+
+
+@nb.njit(cache=True, fastmath=True, parallel=True)
+def _apply_dot_par(x, mass, east, south, y, unit):
+    """y = A x; returns x·y."""
+    h = x.shape[0]
+    parts = np.empty(_n_blocks(h))
+    for k in nb.prange(_n_blocks(h)):
+        i0, i1 = k * ROW_BLOCK, min(h, (k + 1) * ROW_BLOCK)
+        _apply_rows(x, mass, east, south, y, i0, i1, unit)
+        parts[k] = _dot_rows(x, y, i0, i1)
+    return _sum(parts)
+
+
+@nb.njit(cache=True, fastmath=True, parallel=True)
+def _apply_dots_par(c, mass, east, south, v, r):
+    """:func:`_apply_dots` on threads: v = A c; returns (c·v, c·r, r·r)."""
+    h = c.shape[0]
+    n = _n_blocks(h)
+    pa, pb, pd = np.empty(n), np.empty(n), np.empty(n)
+    for k in nb.prange(n):
+        i0, i1 = k * ROW_BLOCK, min(h, (k + 1) * ROW_BLOCK)
+        _apply_rows(c, mass, east, south, v, i0, i1, False)
+        pa[k] = _dot_rows(c, v, i0, i1)
+        pb[k] = _dot_rows(c, r, i0, i1)
+        pd[k] = _dot_rows(r, r, i0, i1)
+    return _sum(pa), _sum(pb), _sum(pd)
+
+
+@nb.njit(cache=True, fastmath=True, parallel=True)
+def _apply_dots3_par(c2, mass, east, south, v2, v1, r2):
+    """:func:`_apply_dots3` on threads: v2 = A c2; returns (c2·v1, c2·v2, c2·r2)."""
+    h = c2.shape[0]
+    n = _n_blocks(h)
+    pa, pb, pd = np.empty(n), np.empty(n), np.empty(n)
+    for k in nb.prange(n):
+        i0, i1 = k * ROW_BLOCK, min(h, (k + 1) * ROW_BLOCK)
+        _apply_rows(c2, mass, east, south, v2, i0, i1, False)
+        pa[k] = _dot_rows(c2, v1, i0, i1)
+        pb[k] = _dot_rows(c2, v2, i0, i1)
+        pd[k] = _dot_rows(c2, r2, i0, i1)
+    return _sum(pa), _sum(pb), _sum(pd)
+
+
+@nb.njit(cache=True, fastmath=True)
+def _axpy_rows(y, a, x, i0, i1):
+    """y ← y − a·x on rows i0..i1−1; returns Σ y² over those rows."""
+    s = 0.0
+    for i in range(i0, i1):
+        for j in range(y.shape[1]):
+            v = y[i, j] - a * x[i, j]
+            y[i, j] = v
+            s += v * v
+    return s
+
+
+@nb.njit(cache=True, fastmath=True, parallel=True)
+def _residual_update_par(rk, f1, v1, r2):
+    """r2 = rk − f1·v1; returns ‖r2‖²."""
+    h = rk.shape[0]
+    parts = np.empty(_n_blocks(h))
+    for k in nb.prange(_n_blocks(h)):
+        i0, i1 = k * ROW_BLOCK, min(h, (k + 1) * ROW_BLOCK)
+        for i in range(i0, i1):
+            for j in range(rk.shape[1]):
+                r2[i, j] = rk[i, j]
+        parts[k] = _axpy_rows(r2, f1, v1, i0, i1)
+    return _sum(parts)
+
+
+@nb.njit(cache=True, fastmath=True, parallel=True)
+def _combine_par(x, g1, c1, g2, c2):
+    """x = g1·c1 + g2·c2."""
+    h, w = x.shape
+    for i in nb.prange(h):
+        for j in range(w):
+            x[i, j] = g1 * c1[i, j] + g2 * c2[i, j]
+
+
+@nb.njit(cache=True, fastmath=True)
+def _row_quad(x, b, east, south, inv, c, i0, i1, i2, i3):
+    """Four interior rows of one parity solved interleaved (independent Thomas recurrences)."""
+    w = x.shape[1]
+    x[i0, 0] = (b[i0, 0] + south[i0 - 1, 0] * x[i0 - 1, 0] + south[i0, 0] * x[i0 + 1, 0]) * inv[i0, 0]
+    x[i1, 0] = (b[i1, 0] + south[i1 - 1, 0] * x[i1 - 1, 0] + south[i1, 0] * x[i1 + 1, 0]) * inv[i1, 0]
+    x[i2, 0] = (b[i2, 0] + south[i2 - 1, 0] * x[i2 - 1, 0] + south[i2, 0] * x[i2 + 1, 0]) * inv[i2, 0]
+    x[i3, 0] = (b[i3, 0] + south[i3 - 1, 0] * x[i3 - 1, 0] + south[i3, 0] * x[i3 + 1, 0]) * inv[i3, 0]
+    for j in range(1, w):
+        x[i0, j] = (b[i0, j] + south[i0 - 1, j] * x[i0 - 1, j] + south[i0, j] * x[i0 + 1, j]
+                    + east[i0, j - 1] * x[i0, j - 1]) * inv[i0, j]
+        x[i1, j] = (b[i1, j] + south[i1 - 1, j] * x[i1 - 1, j] + south[i1, j] * x[i1 + 1, j]
+                    + east[i1, j - 1] * x[i1, j - 1]) * inv[i1, j]
+        x[i2, j] = (b[i2, j] + south[i2 - 1, j] * x[i2 - 1, j] + south[i2, j] * x[i2 + 1, j]
+                    + east[i2, j - 1] * x[i2, j - 1]) * inv[i2, j]
+        x[i3, j] = (b[i3, j] + south[i3 - 1, j] * x[i3 - 1, j] + south[i3, j] * x[i3 + 1, j]
+                    + east[i3, j - 1] * x[i3, j - 1]) * inv[i3, j]
+    for j in range(w - 2, -1, -1):
+        x[i0, j] += c[i0, j] * x[i0, j + 1]
+        x[i1, j] += c[i1, j] * x[i1, j + 1]
+        x[i2, j] += c[i2, j] * x[i2, j + 1]
+        x[i3, j] += c[i3, j] * x[i3, j + 1]
+
+
+@nb.njit(cache=True, fastmath=True, parallel=True)
+def _row_lines_par(x, b, east, south, inv, c, first):
+    """:func:`_row_lines` on threads: blocks of four rows of one parity (rows first + 8k + 0, 2, 4, 6)."""
+    h, w = x.shape
+    n = (h - first + 7) // 8
+    for k in nb.prange(n):
+        i = first + 8 * k
+        if i == 0 or i + 6 >= h - 1 or w < 2:
+            for m in range(4):
+                if i + 2 * m < h:
+                    _row_line(x, b, east, south, inv, c, i + 2 * m)
+        else:
+            _row_quad(x, b, east, south, inv, c, i, i + 2, i + 4, i + 6)
+
+
+@nb.njit(cache=True, fastmath=True, parallel=True)
+def _column_lines_par(x, b, east, south, inv, c, first):
+    """:func:`_column_lines` on threads: pieces of columns (columns of one parity do not couple, so
+    the pieces are independent, and each column's arithmetic is the serial sweep's, bit for bit)."""
+    w = x.shape[1]
+    n, width = _column_chunks(w)
+    for k in nb.prange(n):
+        j0 = min(w, k * width)
+        _column_piece(x, b, east, south, inv, c, first, j0, min(w, j0 + width), np.empty(w, x.dtype))
+
+
+@nb.njit(cache=True)
+def _column_lines_any(x, b, east, south, inv, c, first, one_thread):
+    """On one thread the whole width in one piece (splitting it costs ~15 % there), else the threaded
+    pieces: the same expression per element either way, so the same bits (tested). (``one_thread`` is passed
+    down from Python: numba.get_num_threads() inside a kernel would keep it out of the cache.)"""
+    if one_thread:
+        _column_lines(x, b, east, south, inv, c, first)
+    else:
+        _column_lines_par(x, b, east, south, inv, c, first)
+
+
+@nb.njit(cache=True)
+def _column_chunks(w):
+    """Column pieces for the threads: 2 per started 1024 columns, of even width (a function of the
+    width alone; wide pieces keep the row-by-row sweep streaming along memory)."""
+    n = 2 * ((w + 1023) // 1024)
+    width = (w + n - 1) // n
+    return n, width + (width & 1)
+
+
+@nb.njit(cache=True, fastmath=True, parallel=True)
+def _residual_restrict_par(x, b, mass, east, south, rc):
+    """:func:`_residual_restrict` on threads, one coarse row (two fine rows) per piece."""
+    h, w = x.shape
+    for ic in nb.prange(rc.shape[0]):
+        t = np.empty(w, x.dtype)
+        for jc in range(rc.shape[1]):
+            rc[ic, jc] = 0.0
+        for i in range(2 * ic, min(h, 2 * ic + 2)):
+            _residual_row(x, b, mass, east, south, t, i)
+            for jc in range(w >> 1):
+                rc[ic, jc] += t[2 * jc] + t[2 * jc + 1]
+            if w & 1:
+                rc[ic, w >> 1] += t[w - 1]
+
+
+@nb.njit(cache=True, fastmath=True)
+def _residual_row(x, b, mass, east, south, t, i):
+    """t = row i of b − A x."""
+    h, w = x.shape
+    if w == 1:
+        t[0] = b[i, 0] - mass[i, 0] * x[i, 0]
+    else:
+        t[0] = b[i, 0] - mass[i, 0] * x[i, 0] - east[i, 0] * (x[i, 0] - x[i, 1])
+        for j in range(1, w - 1):
+            xc = x[i, j]
+            t[j] = (b[i, j] - mass[i, j] * xc - east[i, j] * (xc - x[i, j + 1])
+                    - east[i, j - 1] * (xc - x[i, j - 1]))
+        t[w - 1] = b[i, w - 1] - mass[i, w - 1] * x[i, w - 1] - east[i, w - 2] * (x[i, w - 1] - x[i, w - 2])
+    if i + 1 < h:
+        for j in range(w):
+            t[j] -= south[i, j] * (x[i, j] - x[i + 1, j])
+    if i > 0:
+        for j in range(w):
+            t[j] -= south[i - 1, j] * (x[i, j] - x[i - 1, j])
+
+
+@nb.njit(cache=True, parallel=True)
+def _prolong_add_par(x, xc):
+    h, w = x.shape
+    for i in nb.prange(h):
+        for j in range(w):
+            x[i, j] += xc[i >> 1, j >> 1]
+
+
+@nb.njit(cache=True, fastmath=True, parallel=True)
+def _cg_update_par(x, r, p, q, step):
+    """:func:`_cg_update` on threads."""
+    h = x.shape[0]
+    n = _n_blocks(h)
+    prr, pxx, pmax = np.empty(n), np.empty(n), np.empty(n)
+    for k in nb.prange(n):
+        prr[k], pxx[k], pmax[k] = _cg_update_rows(x, r, p, q, step, k * ROW_BLOCK, min(h, (k + 1) * ROW_BLOCK))
+    return _sum(prr), _sum(pxx), pmax.max()
+
+
+@nb.njit(cache=True, fastmath=True, parallel=True)
+def _axpy_into_par(p, z, beta):
+    h, w = p.shape
+    for i in nb.prange(h):
+        for j in range(w):
+            p[i, j] = z[i, j] + beta * p[i, j]
+
+
+@nb.njit(cache=True, fastmath=True, parallel=True)
+def _scale_into_par(r, inv, b32):
+    h, w = r.shape
+    for i in nb.prange(h):
+        for j in range(w):
+            b32[i, j] = r[i, j] * inv
+
+
+@nb.njit(cache=True, fastmath=True, parallel=True)
+def _unscale_dots_par(z32, scale, r, q, z):
+    """z = scale·z32; returns (r·z, z·q)."""
+    h, w = r.shape
+    n = _n_blocks(h)
+    prz, pzq = np.empty(n), np.empty(n)
+    for k in nb.prange(n):
+        rz, zq = 0.0, 0.0
+        for i in range(k * ROW_BLOCK, min(h, (k + 1) * ROW_BLOCK)):
+            for j in range(w):
+                v = z32[i, j] * scale
+                z[i, j] = v
+                rz += r[i, j] * v
+                zq += v * q[i, j]
+        prz[k], pzq[k] = rz, zq
+    return _sum(prz), _sum(pzq)
+
+
+@nb.njit(cache=True, fastmath=True, parallel=True)
+def _max_abs_par(a):
+    h, w = a.shape
+    parts = np.empty(_n_blocks(h))
+    for k in nb.prange(_n_blocks(h)):
+        m = 0.0
+        for i in range(k * ROW_BLOCK, min(h, (k + 1) * ROW_BLOCK)):
+            for j in range(w):
+                m = max(m, abs(a[i, j]))
+        parts[k] = m
+    return parts.max()
 
 
 @nb.njit(cache=True)
@@ -610,10 +869,21 @@ def _work_lists(shapes: tuple) -> tuple:
 
 
 @nb.njit(cache=True)
-def _smooth(x, b, east, south, ri, rc, ci, cc, post):
+def _smooth(x, b, east, south, ri, rc, ci, cc, post, one_thread):
     """Symmetric zebra line Gauss–Seidel: even then odd rows, even then odd columns; the post-smoother
     runs the same sweeps in the reverse order, so the cycle is a symmetric operator."""
-    if not post:
+    if x.size >= PARALLEL_MIN:
+        if not post:
+            _row_lines_par(x, b, east, south, ri, rc, 0)
+            _row_lines_par(x, b, east, south, ri, rc, 1)
+            _column_lines_any(x, b, east, south, ci, cc, 0, one_thread)
+            _column_lines_any(x, b, east, south, ci, cc, 1, one_thread)
+        else:
+            _column_lines_any(x, b, east, south, ci, cc, 1, one_thread)
+            _column_lines_any(x, b, east, south, ci, cc, 0, one_thread)
+            _row_lines_par(x, b, east, south, ri, rc, 1)
+            _row_lines_par(x, b, east, south, ri, rc, 0)
+    elif not post:
         _row_lines(x, b, east, south, ri, rc, 0)
         _row_lines(x, b, east, south, ri, rc, 1)
         _column_lines(x, b, east, south, ci, cc, 0)
@@ -626,7 +896,8 @@ def _smooth(x, b, east, south, ri, rc, ci, cc, post):
 
 
 @nb.njit(cache=True)
-def _kcycle(ms, es, ss, ri, rc, ci, cc, chol, wb, wx, wc1, wv1, wr2, wc2, wv2, tmp, ktol, which, f1s, rho1s):
+def _kcycle(ms, es, ss, ri, rc, ci, cc, chol, wb, wx, wc1, wv1, wr2, wc2, wv2, tmp, ktol, which, f1s, rho1s,
+            one_thread):
     """wx[0] ← M⁻¹ wb[0], one K-cycle (Notay): on each level, pre-smoothing, the residual restricted
     to the next level, there two flexible-CG steps each preconditioned by the next level's cycle (the
     second skipped when the first reduced the residual below ktol), prolongation, post-smoothing.
@@ -648,9 +919,12 @@ def _kcycle(ms, es, ss, ri, rc, ci, cc, chol, wb, wx, wc1, wv1, wr2, wc2, wv2, t
                 _dense_solve(chol, b, x, tmp)
                 return
             x[:] = 0.0
-            _smooth(x, b, es[lev], ss[lev], ri[lev], rc[lev], ci[lev], cc[lev], False)
+            _smooth(x, b, es[lev], ss[lev], ri[lev], rc[lev], ci[lev], cc[lev], False, one_thread)
             k = lev + 1
-            _residual_restrict(x, b, ms[lev], es[lev], ss[lev], wb[k])
+            if x.size >= PARALLEL_MIN:
+                _residual_restrict_par(x, b, ms[lev], es[lev], ss[lev], wb[k])
+            else:
+                _residual_restrict(x, b, ms[lev], es[lev], ss[lev], wb[k])
             if k == last:
                 _dense_solve(chol, wb[k], wx[k], tmp)
             else:
@@ -661,33 +935,48 @@ def _kcycle(ms, es, ss, ri, rc, ci, cc, chol, wb, wx, wc1, wv1, wr2, wc2, wv2, t
             k = lev + 1
             rk, xk, c1, v1, r2 = wb[k], wx[k], wc1[k], wv1[k], wr2[k]
             hk, wk = rk.shape
+            big = rk.size >= PARALLEL_MIN
             if which[k] == 1:
-                rho1, a1, rr = _apply_dots(c1, ms[k], es[k], ss[k], v1, rk)
-                f1 = a1 / rho1
-                r2r2 = 0.0
-                for i in range(hk):
-                    for j in range(wk):
-                        v = rk[i, j] - f1 * v1[i, j]
-                        r2[i, j] = v
-                        r2r2 += v * v
+                if big:
+                    rho1, a1, rr = _apply_dots_par(c1, ms[k], es[k], ss[k], v1, rk)
+                    f1 = a1 / rho1
+                    r2r2 = _residual_update_par(rk, f1, v1, r2)
+                else:
+                    rho1, a1, rr = _apply_dots(c1, ms[k], es[k], ss[k], v1, rk)
+                    f1 = a1 / rho1
+                    r2r2 = 0.0
+                    for i in range(hk):
+                        for j in range(wk):
+                            v = rk[i, j] - f1 * v1[i, j]
+                            r2[i, j] = v
+                            r2r2 += v * v
                 if r2r2 > ktol * ktol * rr:
                     f1s[k], rho1s[k] = f1, rho1
                     which[k] = 2
                     lev = k
                     entering = True
                     continue
-                for i in range(hk):
-                    for j in range(wk):
-                        xk[i, j] = f1 * c1[i, j]
+                if big:
+                    _combine_par(xk, f1, c1, 0.0, c1)
+                else:
+                    for i in range(hk):
+                        for j in range(wk):
+                            xk[i, j] = f1 * c1[i, j]
             else:
                 c2, v2 = wc2[k], wv2[k]
                 f1, rho1 = f1s[k], rho1s[k]
-                gamma, beta, a2 = _apply_dots3(c2, ms[k], es[k], ss[k], v2, v1, r2)
+                if big:
+                    gamma, beta, a2 = _apply_dots3_par(c2, ms[k], es[k], ss[k], v2, v1, r2)
+                else:
+                    gamma, beta, a2 = _apply_dots3(c2, ms[k], es[k], ss[k], v2, v1, r2)
                 rho2 = beta - gamma * gamma / rho1
                 g1, g2 = f1 - gamma * a2 / (rho1 * rho2), a2 / rho2
-                for i in range(hk):
-                    for j in range(wk):
-                        xk[i, j] = g1 * c1[i, j] + g2 * c2[i, j]
+                if big:
+                    _combine_par(xk, g1, c1, g2, c2)
+                else:
+                    for i in range(hk):
+                        for j in range(wk):
+                            xk[i, j] = g1 * c1[i, j] + g2 * c2[i, j]
         # level lev's coarse correction is in wx[lev + 1]: prolong and post-smooth
         if lev == 0:
             b, x = wb[0], wx[0]
@@ -695,51 +984,62 @@ def _kcycle(ms, es, ss, ri, rc, ci, cc, chol, wb, wx, wc1, wv1, wr2, wc2, wv2, t
             b, x = wb[lev], wc1[lev]
         else:
             b, x = wr2[lev], wc2[lev]
-        _prolong_add(x, wx[lev + 1])
-        _smooth(x, b, es[lev], ss[lev], ri[lev], rc[lev], ci[lev], cc[lev], True)
+        if x.size >= PARALLEL_MIN:
+            _prolong_add_par(x, wx[lev + 1])
+        else:
+            _prolong_add(x, wx[lev + 1])
+        _smooth(x, b, es[lev], ss[lev], ri[lev], rc[lev], ci[lev], cc[lev], True, one_thread)
         if lev == 0:
             return
         lev -= 1
         entering = False
 
 
-@nb.njit(cache=True)
-def _column_solve(inv, c, south, b, x):
-    """x = H⁻¹ b for H the column-tridiagonal operator with Thomas factors (inv, c) and off-diagonal
-    −south: exact, float64; swept row by row, so the inner loop runs along memory."""
-    h, w = b.shape
-    for j in range(w):
-        x[0, j] = b[0, j] * inv[0, j]
-    for i in range(1, h):
-        for j in range(w):
-            x[i, j] = (b[i, j] + south[i - 1, j] * x[i - 1, j]) * inv[i, j]
-    for i in range(h - 2, -1, -1):
-        for j in range(w):
-            x[i, j] += c[i, j] * x[i + 1, j]
+@nb.njit(cache=True, parallel=True)
+def _column_solve2_par(inv, c, south, b1, b2, x1, x2):
+    """:func:`_column_solve2` on threads, by pieces of columns (each column's recurrence is the serial
+    one, so the bits are too)."""
+    w = b1.shape[1]
+    n, width = _column_chunks(w)
+    for k in nb.prange(n):
+        j0 = min(w, k * width)
+        _column_solve2_piece(inv, c, south, b1, b2, x1, x2, j0, min(w, j0 + width))
 
 
 @nb.njit(cache=True, fastmath=True)
-def _column_solve2(inv, c, south, b1, b2, x1, x2):
-    """:func:`_column_solve` for two right-hand sides in one sweep (the factors are read once)."""
-    h, w = b1.shape
-    for j in range(w):
+def _column_solve2_piece(inv, c, south, b1, b2, x1, x2, j0, j1):
+    h = b1.shape[0]
+    j0, j1 = np.uint64(j0), np.uint64(j1)  # unsigned: no wrap-around test, vectorised (see _column_piece)
+    for j in range(j0, j1):
         x1[0, j] = b1[0, j] * inv[0, j]
         x2[0, j] = b2[0, j] * inv[0, j]
     for i in range(1, h):
-        for j in range(w):
+        for j in range(j0, j1):
             x1[i, j] = (b1[i, j] + south[i - 1, j] * x1[i - 1, j]) * inv[i, j]
             x2[i, j] = (b2[i, j] + south[i - 1, j] * x2[i - 1, j]) * inv[i, j]
     for i in range(h - 2, -1, -1):
-        for j in range(w):
+        for j in range(j0, j1):
             x1[i, j] += c[i, j] * x1[i + 1, j]
             x2[i, j] += c[i, j] * x2[i + 1, j]
 
 
-@nb.njit(cache=True)
-def _horizontal_apply(x, east, y):
-    """y = α L_h x (the horizontal edges' Laplacian)."""
+@nb.njit(cache=True, fastmath=True, parallel=True)
+def _row_solve_par(inv, c, east, b, x):
+    """x = H_h⁻¹ b for H_h = I + αL_h (row-tridiagonal, Thomas factors (inv, c)), float64, a row each."""
+    h, w = b.shape
+    for i in nb.prange(h):
+        x[i, 0] = b[i, 0] * inv[i, 0]
+        for j in range(1, w):
+            x[i, j] = (b[i, j] + east[i, j - 1] * x[i, j - 1]) * inv[i, j]
+        for j in range(w - 2, -1, -1):
+            x[i, j] += c[i, j] * x[i, j + 1]
+
+
+@nb.njit(cache=True, parallel=True)
+def _horizontal_apply_par(x, east, y):
+    """y = αL_h x (the horizontal edges' Laplacian), a row each."""
     h, w = x.shape
-    for i in range(h):
+    for i in nb.prange(h):
         y[i, 0] = 0.0
         for j in range(w - 1):
             f = east[i, j] * (x[i, j] - x[i, j + 1])
@@ -747,35 +1047,108 @@ def _horizontal_apply(x, east, y):
             y[i, j + 1] = -f
 
 
+@nb.njit(cache=True, parallel=True)
+def _vertical_apply_par(x, south, y):
+    """y = αL_v x (the vertical edges' Laplacian), a row each."""
+    h, w = x.shape
+    for i in nb.prange(h):
+        for j in range(w):
+            v = 0.0
+            if i + 1 < h:
+                v += south[i, j] * (x[i, j] - x[i + 1, j])
+            if i > 0:
+                v += south[i - 1, j] * (x[i, j] - x[i - 1, j])
+            y[i, j] = v
+
+
+@nb.njit(cache=True, fastmath=True, parallel=True)
+def _split_energy_par(r, w1, w2, w3, s, y):
+    """y = w2 − s·w3 (= H_v⁻¹ρ, ρ = r − s·w1); returns ρ·y."""
+    h, w = r.shape
+    parts = np.empty(_n_blocks(h))
+    for k in nb.prange(_n_blocks(h)):
+        acc = 0.0
+        for i in range(k * ROW_BLOCK, min(h, (k + 1) * ROW_BLOCK)):
+            for j in range(w):
+                v = w2[i, j] - s * w3[i, j]
+                y[i, j] = v
+                acc += (r[i, j] - s * w1[i, j]) * v
+        parts[k] = acc
+    return _sum(parts)
+
+
+@nb.njit(cache=True, fastmath=True, parallel=True)
+def _subtract_par(r, a, out):
+    h, w = r.shape
+    for i in nb.prange(h):
+        for j in range(w):
+            out[i, j] = r[i, j] - a[i, j]
+
+
+def bound_factors(east: np.ndarray, south: np.ndarray):
+    """Thomas factors of H_v = I + αL_v (per column) and H_h = I + αL_h (per row), float64, for
+    :func:`_energy_bound`."""
+    return _bound_factors(east, south)
+
+
+@nb.njit(cache=True, parallel=True)
+def _bound_factors(east, south):
+    h, w = east.shape
+    d_v, d_h = np.empty((h, w)), np.empty((h, w))
+    for i in nb.prange(h):
+        for j in range(w):
+            v = 1.0 + south[i, j]
+            if i > 0:
+                v += south[i - 1, j]
+            d_v[i, j] = v
+            u = 1.0 + east[i, j]
+            if j > 0:
+                u += east[i, j - 1]
+            d_h[i, j] = u
+    vinv, vc = _column_factors(d_v, south)
+    hinv, hc = np.empty((h, w)), np.empty((h, w))
+    for i in nb.prange(h):
+        hinv[i, 0] = 1.0 / d_h[i, 0]
+        hc[i, 0] = east[i, 0] * hinv[i, 0]
+        for j in range(1, w):
+            hinv[i, j] = 1.0 / (d_h[i, j] - east[i, j - 1] * hc[i, j - 1])
+            hc[i, j] = east[i, j] * hinv[i, j]
+    return vinv, vc, hinv, hc
+
+
 @nb.njit(cache=True)
-def _energy_bound(r, z, east, south, hinv, hc, w1, w2, w3):
+def _energy_bound(r, z, east, south, factors, w1, w2, w3, y):
     """An upper bound on rᵀA⁻¹r (= ‖e‖²_A, e = A⁻¹r the error) from the complementary energy.
 
     For A = I + Bᵀ K B (B the edges' incidence, K = α·A_d > 0), rᵀA⁻¹r = min ‖u‖² + fᵀK⁻¹f over all
     splittings r = u + Bᵀf. Taking the horizontal fluxes f_h = K_h B_h δ for δ = s·z and the best
-    vertical ones (one tridiagonal solve per column, H = I + αL_v) gives, for every s,
-    rᵀA⁻¹r ≤ ρᵀH⁻¹ρ + s² zᵀ(αL_h)z with ρ = r − s·αL_h z; s is chosen to minimise it. Exact at δ = e."""
-    _horizontal_apply(z, east, w1)  # αL_h z
-    _column_solve2(hinv, hc, south, r, w1, w2, w3)  # H⁻¹ r, H⁻¹ αL_h z
-    zlz = _dot(z, w1)
-    num = _dot(w1, w2)
-    den = _dot(w1, w3) + zlz
+    vertical ones (one tridiagonal solve per column, H_v = I + αL_v) gives, for every s,
+    rᵀA⁻¹r ≤ ρᵀH_v⁻¹ρ + s² zᵀ(αL_h)z with ρ = r − s·αL_h z; s is chosen to minimise it. Exact at δ = e.
+    Then one block step the other way: keeping those vertical fluxes f_v = K_v B_v y (y = H_v⁻¹ρ)
+    and taking the best horizontal ones (a tridiagonal solve per row) gives a second bound
+    ρ'ᵀH_h⁻¹ρ' + yᵀ(αL_v)y, ρ' = r − αL_v y: measured 25–30 % tighter. The smaller is returned."""
+    vinv, vc, hinv, hc = factors
+    _horizontal_apply_par(z, east, w1)  # αL_h z
+    _column_solve2_par(vinv, vc, south, r, w1, w2, w3)  # H_v⁻¹ r, H_v⁻¹ αL_h z
+    zlz = _dot_par(z, w1)
+    num = _dot_par(w1, w2)
+    den = _dot_par(w1, w3) + zlz
     s = num / den if den > 0 else 0.0
-    h, w = r.shape
-    bound = s * s * zlz
-    for i in range(h):
-        for j in range(w):
-            bound += (r[i, j] - s * w1[i, j]) * (w2[i, j] - s * w3[i, j])
-    return max(bound, 0.0)
+    first = max(s * s * zlz + _split_energy_par(r, w1, w2, w3, s, y), 0.0)
+    _vertical_apply_par(y, south, w1)  # αL_v y
+    vertical = _dot_par(y, w1)
+    _subtract_par(r, w1, w2)  # ρ' = r − αL_v y
+    _row_solve_par(hinv, hc, east, w2, w3)
+    second = max(_dot_par(w2, w3) + vertical, 0.0)
+    return min(first, second)
 
 
 @nb.njit(cache=True, fastmath=True)
-def _cg_update(x, r, p, q, step):
-    """x += step·p, r −= step·q; returns (‖r‖², ‖x‖², max |r|)."""
-    h, w = x.shape
+def _cg_update_rows(x, r, p, q, step, i0, i1):
+    """x += step·p, r −= step·q on rows i0..i1−1; returns (‖r‖², ‖x‖², max |r|) over them."""
     rr, xx, rmax = 0.0, 0.0, 0.0
-    for i in range(h):
-        for j in range(w):
+    for i in range(i0, i1):
+        for j in range(x.shape[1]):
             xv = x[i, j] + step * p[i, j]
             rv = r[i, j] - step * q[i, j]
             x[i, j] = xv
@@ -784,6 +1157,12 @@ def _cg_update(x, r, p, q, step):
             xx += xv * xv
             rmax = max(rmax, abs(rv))
     return rr, xx, rmax
+
+
+@nb.njit(cache=True, fastmath=True)
+def _cg_update(x, r, p, q, step):
+    """x += step·p, r −= step·q; returns (‖r‖², ‖x‖², max |r|)."""
+    return _cg_update_rows(x, r, p, q, step, 0, x.shape[0])
 
 
 @nb.njit(cache=True)
@@ -796,7 +1175,8 @@ def _axpy_into(p, z, beta):
 
 
 @nb.njit(cache=True, fastmath=True)
-def _precond(r, scale, q, z, ms, es, ss, ri, rc, ci, cc, chol, wb, wx, wc1, wv1, wr2, wc2, wv2, tmp, ktol):
+def _precond(r, scale, q, z, ms, es, ss, ri, rc, ci, cc, chol, wb, wx, wc1, wv1, wr2, wc2, wv2, tmp, ktol,
+             one_thread):
     """z ← one K-cycle applied to r (float64 in and out, float32 inside); returns (r·z, z·q).
 
     r is scaled by 1/scale (scale = max |r|) first, so that float32 neither underflows nor overflows
@@ -807,12 +1187,18 @@ def _precond(r, scale, q, z, ms, es, ss, ri, rc, ci, cc, chol, wb, wx, wc1, wv1,
         z[:] = 0.0
         return 0.0, 0.0
     inv = 1.0 / scale
-    for i in range(h):
-        for j in range(w):
-            b32[i, j] = r[i, j] * inv
+    big = r.size >= PARALLEL_MIN
+    if big:
+        _scale_into_par(r, inv, b32)
+    else:
+        for i in range(h):
+            for j in range(w):
+                b32[i, j] = r[i, j] * inv
     n = len(ms)
     _kcycle(ms, es, ss, ri, rc, ci, cc, chol, wb, wx, wc1, wv1, wr2, wc2, wv2, tmp, ktol,
-            np.zeros(n, np.int64), np.zeros(n), np.zeros(n))
+            np.zeros(n, np.int64), np.zeros(n), np.zeros(n), one_thread)
+    if big:
+        return _unscale_dots_par(z32, scale, r, q, z)
     rz, zq = 0.0, 0.0
     for i in range(h):
         for j in range(w):
@@ -841,15 +1227,16 @@ def _apply_unit_dot(p, east, south, q):
 
 
 @nb.njit(cache=True)
-def _fcg(b, east, south, tol, max_iter, ktol, ms, es, ss, ri, rc, ci, cc, chol, wb, wx, wc1, wv1, wr2,
-         wc2, wv2):
+def _fcg(b, east, south, tol, max_iter, ktol, one_thread, ms, es, ss, ri, rc, ci, cc, chol, wb, wx, wc1, wv1,
+         wr2, wc2, wv2):
     """Flexible CG from x = b, preconditioned by one K-cycle of the float32 hierarchy per step, until
     a guaranteed bound on ‖x − x_ref‖ is ≤ tol/(1 + tol)·‖x‖ (see :func:`solve_multigrid`)."""
     h, w = b.shape
     tmp = np.empty(chol.shape[0])
     # the stopping bound's arrays, set up on its first use
-    hinv, hc = np.empty((0, 0)), np.empty((0, 0))
-    w1, w2, w3 = np.empty((0, 0)), np.empty((0, 0)), np.empty((0, 0))
+    empty = np.empty((0, 0))
+    factors = (empty, empty, empty, empty)
+    w1, w2, w3, w4 = empty, empty, empty, empty
     # start from the multiple of t̂ closest in the energy norm (c = t̂ᵀt̂ / t̂ᵀAt̂): much nearer than t̂
     # itself, whose residual αLt̂ is huge on the stiff edges, and exact for a constant image
     r = np.empty((h, w))
@@ -862,46 +1249,48 @@ def _fcg(b, east, south, tol, max_iter, ktol, ms, es, ss, ri, rc, ci, cc, chol, 
             x[i, j] = c * b[i, j]
             r[i, j] = b[i, j] - c * r[i, j]
     z = np.empty((h, w))
-    rz, _ = _precond(r, _max_abs(r), r, z, ms, es, ss, ri, rc, ci, cc, chol, wb, wx, wc1, wv1, wr2, wc2, wv2,
-                     tmp, ktol)
+    big = b.size >= PARALLEL_MIN
+    rz, _ = _precond(r, _max_abs_par(r) if big else _max_abs(r), r, z, ms, es, ss, ri, rc, ci, cc, chol, wb, wx,
+                     wc1, wv1, wr2, wc2, wv2, tmp, ktol, one_thread)
     p = z.copy()
     q = np.empty((h, w))
     limit = tol / (1.0 + tol)
     it, bound, ratio = 0, np.inf, 60.0
-    xx = _dot(x, x)
-    rr = _dot(r, r)
+    xx = _dot_any(x, x)
+    rr = _dot_any(r, r)
     while it < max_iter:
         bound = np.sqrt(rr / max(xx, 1e-300))  # ‖e‖ ≤ ‖r‖ since λ_min(A) = 1
         if bound <= limit:
             break
-        step = rz / _apply_unit_dot(p, east, south, q)
-        rr, xx, rmax = _cg_update(x, r, p, q, step)
+        if big:
+            step = rz / _apply_dot_par(p, east, east, south, q, True)
+            rr, xx, rmax = _cg_update_par(x, r, p, q, step)
+        else:
+            step = rz / _apply_unit_dot(p, east, south, q)
+            rr, xx, rmax = _cg_update(x, r, p, q, step)
         it += 1
         if rr <= limit * limit * xx:
             bound = np.sqrt(rr / max(xx, 1e-300))
             break
         rz_new, zq = _precond(r, rmax, q, z, ms, es, ss, ri, rc, ci, cc, chol, wb, wx, wc1, wv1, wr2, wc2,
-                              wv2, tmp, ktol)
+                              wv2, tmp, ktol, one_thread)
         rel = np.sqrt(rr / max(xx, 1e-300))
         if rel <= 1.5 * ratio * limit:
             # ‖e‖ ≤ ‖e‖_A = √(rᵀA⁻¹r): the complementary-energy bound, 30–60× tighter than ‖r‖;
             # evaluated only once ‖r‖ over the last measured ratio predicts a stop (~1/3 of a cycle)
-            if hinv.shape[0] == 0:
-                # exact (float64) column factors of H = I + αL_v
-                d_v = np.ones((h, w))
-                for i in range(h - 1):
-                    for j in range(w):
-                        d_v[i, j] += south[i, j]
-                        d_v[i + 1, j] += south[i, j]
-                hinv, hc = _column_factors(d_v, south)
-                w1, w2, w3 = np.empty((h, w)), np.empty((h, w)), np.empty((h, w))
-            bound = np.sqrt(_energy_bound(r, z, east, south, hinv, hc, w1, w2, w3) / max(xx, 1e-300))
+            if w1.shape[0] == 0:
+                factors = _bound_factors(east, south)
+                w1, w2, w3, w4 = np.empty((h, w)), np.empty((h, w)), np.empty((h, w)), np.empty((h, w))
+            bound = np.sqrt(_energy_bound(r, z, east, south, factors, w1, w2, w3, w4) / max(xx, 1e-300))
             if bound <= limit:
                 break
             ratio = rel / max(bound, 1e-300)
         # Polak–Ribière β (r − r_old = −step·q): CG stays correct with the K-cycle preconditioner
         beta = -step * zq / rz
-        _axpy_into(p, z, beta)
+        if big:
+            _axpy_into_par(p, z, beta)
+        else:
+            _axpy_into(p, z, beta)
         rz = rz_new
     return x, it, bound
 
@@ -917,17 +1306,17 @@ def solve_multigrid(t_hat: np.ndarray, a_h: np.ndarray, a_v: np.ndarray, alpha: 
     constant vector), so ‖e‖² ≤ eᵀAe = rᵀA⁻¹r ≤ ‖r‖² (r the residual). ‖r‖ alone is ~1000× above the
     actual error (the residual lives on the stiff, large-weight edges, which A⁻¹ shrinks); near
     convergence rᵀA⁻¹r is bounded instead by the complementary energy of an explicit splitting of r
-    into a pixel part and edge fluxes (:func:`_energy_bound`), 15–45× tighter than ‖r‖ and still a
-    proof, which saves 3–4 iterations (it stays 5–10× above the actual error: that is the price of
-    the guarantee). CG starts from c·t̂ with c = t̂ᵀt̂/t̂ᵀAt̂ (exact for a constant image; the A-norm
+    into a pixel part and edge fluxes (:func:`_energy_bound`), 20–60× tighter than ‖r‖ and still a
+    proof, which saves 3–5 iterations (it stays 5–17× above the actual error in the cases measured:
+    that is the price of the guarantee). CG starts from c·t̂ with c = t̂ᵀt̂/t̂ᵀAt̂ (exact for a constant image; the A-norm
     error of t̂ itself is ~10× larger). ``info`` receives ``iterations`` and ``residual`` (the bound
-    β/‖t‖ reached). Single-threaded: numba ``parallel=True`` sweeps were 3–7× slower on the shared
-    2-core machine."""
+    β/‖t‖ reached). Uses numba's threads on the large levels (same bits on any thread count)."""
     b = np.ascontiguousarray(t_hat, dtype=np.float64)
     east, south, e32, s32 = _edge_arrays_both(np.ascontiguousarray(a_h, np.float64),
                                               np.ascontiguousarray(a_v, np.float64), float(alpha))
     levels = _hierarchy(np.ones(b.shape, np.float32), e32, s32, coarsest)
-    x, it, bound = _fcg(b, east, south, float(tol), int(max_iter), float(kcycle_tol), *levels)
+    x, it, bound = _fcg(b, east, south, float(tol), int(max_iter), float(kcycle_tol), nb.get_num_threads() == 1,
+                        *levels)
     if info is not None:
         info.update(iterations=int(it), residual=float(bound))
     return x

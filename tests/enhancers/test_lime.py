@@ -162,11 +162,8 @@ def test_energy_bound_is_an_upper_bound_and_exact_at_the_error(small_system):
     t_hat, a_h, a_v = small_system
     east, south = S._edge_arrays(a_h, a_v, 0.15)
     a = S.assemble_matrix(a_h, a_v, 0.15)
-    d_v = np.ones_like(t_hat)
-    d_v[:-1] += south[:-1]
-    d_v[1:] += south[:-1]
-    inv, c = S._column_factors(d_v, south)
-    work = [np.empty_like(t_hat) for _ in range(3)]
+    factors = S.bound_factors(east, south)
+    work = [np.empty_like(t_hat) for _ in range(4)]
     rng = np.random.default_rng(2)
     for _ in range(5):
         r = rng.standard_normal(t_hat.shape)
@@ -174,8 +171,8 @@ def test_energy_bound_is_an_upper_bound_and_exact_at_the_error(small_system):
         energy = float(r.ravel() @ e)
         assert np.linalg.norm(e) ** 2 <= energy * (1 + 1e-12)
         for delta in (np.zeros_like(r), rng.standard_normal(r.shape), e.reshape(r.shape) * 0.7):
-            assert S._energy_bound(r, delta, east, south, inv, c, *work) >= energy * (1 - 1e-9)
-        np.testing.assert_allclose(S._energy_bound(r, e.reshape(r.shape), east, south, inv, c, *work), energy,
+            assert S._energy_bound(r, delta, east, south, factors, *work) >= energy * (1 - 1e-9)
+        np.testing.assert_allclose(S._energy_bound(r, e.reshape(r.shape), east, south, factors, *work), energy,
                                    rtol=1e-8)
 
 
@@ -185,6 +182,28 @@ def test_fast_solver_is_repeatable_and_handles_a_black_image():
     np.testing.assert_array_equal(S.solve_multigrid(t_hat, a_h, a_v, 0.15), S.solve_multigrid(t_hat, a_h, a_v, 0.15))
     zero = np.zeros((40, 50))
     assert (S.solve_multigrid(zero, *S.smoothness_weights(zero), 0.15) == 0).all()
+
+
+def test_same_bits_on_one_and_two_threads():
+    """Large levels run on numba's threads in fixed pieces: the output must not depend on the count
+    (the frame is large enough for the threaded sweeps, reductions and bound on its first two levels)."""
+    import numba
+
+    if numba.config.NUMBA_NUM_THREADS < 2:
+        pytest.skip("numba has a single thread here (NUMBA_NUM_THREADS=1 or one core)")
+    frame = cv2.resize(cv2.imread(str(shared_path("data", "uavdark135_person11", "00001.jpg"))), (400, 300),
+                       interpolation=cv2.INTER_AREA)
+    assert 300 * 400 // 4 >= S.PARALLEL_MIN
+    saved = numba.get_num_threads()
+    try:
+        outputs = []
+        for threads in (1, 2):
+            numba.set_num_threads(threads)
+            outputs.append((LIME().illumination(frame), LIME()(frame)))
+    finally:
+        numba.set_num_threads(saved)
+    np.testing.assert_array_equal(outputs[0][0], outputs[1][0])
+    np.testing.assert_array_equal(outputs[0][1], outputs[1][1])
 
 
 @pytest.mark.parametrize("shape", [(1, 9), (9, 1), (2, 2), (3, 50), (64, 2)])

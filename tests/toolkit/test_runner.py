@@ -44,6 +44,31 @@ def test_workers_2_equals_workers_1(rendered, tmp_path):
             assert (serial[name] / f"{seq.name}.txt").read_bytes() == (parallel[name] / f"{seq.name}.txt").read_bytes()
 
 
+def _worker_numba_state():
+    import numba
+    import numpy as np
+
+    from enhancers.lime import LIME
+
+    LIME()(np.full((200, 300, 3), 40, np.uint8))  # cached threaded kernels start numba's pool
+
+    @numba.njit
+    def fresh(x):  # a compilation reloads numba's configuration, which must not fail now
+        return x + 1
+
+    return numba.get_num_threads(), fresh(1)
+
+
+def test_worker_processes_run_numba_on_one_thread():
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    from toolkit.runner import _init_worker
+
+    with ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn"), initializer=_init_worker) as pool:
+        assert pool.submit(_worker_numba_state).result() == (1, 2)
+
+
 def test_killed_run_leaves_no_partial_file_and_resumes(tmp_path):
     cmd = [sys.executable, "-m", "toolkit", "run", "--tracker", "mil", "--dataset", "rendered", "--results", str(tmp_path),
            "--no-progress"]
