@@ -219,7 +219,29 @@ def bench_enhancers(repeat: int = 5, threads: tuple = (1, 2)) -> int:
     print(f"zerodce 287², {saved_threads} threads: plain {_best_ms(lambda: zplain(image), repeat):.1f} ms   "
           f"fast {_best_ms(lambda: zfast(image), repeat):.1f} ms   max |fast − plain| {zdiff:.1e}; "
           f"{zfast.fast.macs_per_pixel} of {zfast.fast.full_macs_per_pixel} MAC per pixel")
+    _lime_line(images[(287, 287)], repeat)
     return 0 if same and worst <= 1e-5 and zdiff <= 1e-5 else 1
+
+
+def _lime_line(patch, repeat: int) -> None:
+    """LIME beside the learned enhancers: a 287² patch and a 960×540 night frame, uint8 to uint8."""
+    import cv2
+    import numba
+
+    from enhancers.lime import LIME
+
+    night = Path(__file__).resolve().parents[2] / "shared" / "data" / "uavdark135_person11" / "00001.jpg"
+    lime, source = LIME(), "random patch"
+    if night.is_file():  # a real night frame (UAVDark135 person11, 1280×720) and a native-resolution crop
+        full = cv2.imread(str(night))
+        patch, source = np.ascontiguousarray(full[400:687, 800:1087]), "UAVDark135 person11"
+        frame = cv2.resize(full, (960, 540), interpolation=cv2.INTER_AREA)
+    else:
+        frame = cv2.resize(patch, (960, 540))
+    print(f"lime ({numba.get_num_threads()} numba threads, {source}): 287² "
+          f"{_best_ms(lambda: lime(patch), 2 * repeat):.1f} ms   "
+          f"960×540 frame {_best_ms(lambda: lime(frame), 2 * repeat):.1f} ms   "
+          f"(solver vs direct and loop port: toolkit bench lime)")
 
 
 def bench_lime(repeat: int = 5) -> int:
