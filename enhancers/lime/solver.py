@@ -1255,7 +1255,7 @@ def _fcg(b, east, south, tol, max_iter, ktol, one_thread, ms, es, ss, ri, rc, ci
     p = z.copy()
     q = np.empty((h, w))
     limit = tol / (1.0 + tol)
-    it, bound, ratio = 0, np.inf, 60.0
+    it, bound, ratio = 0, np.inf, 40.0  # ‖r‖ / bound: 20–60 measured; 40 · 1.5 waits for ‖r‖ ≤ 0.06‖t‖
     xx = _dot_any(x, x)
     rr = _dot_any(r, r)
     while it < max_iter:
@@ -1276,7 +1276,7 @@ def _fcg(b, east, south, tol, max_iter, ktol, one_thread, ms, es, ss, ri, rc, ci
                               wv2, tmp, ktol, one_thread)
         rel = np.sqrt(rr / max(xx, 1e-300))
         if rel <= 1.5 * ratio * limit:
-            # ‖e‖ ≤ ‖e‖_A = √(rᵀA⁻¹r): the complementary-energy bound, 30–60× tighter than ‖r‖;
+            # ‖e‖ ≤ ‖e‖_A = √(rᵀA⁻¹r): the complementary-energy bound, 20–60× tighter than ‖r‖;
             # evaluated only once ‖r‖ over the last measured ratio predicts a stop (~1/3 of a cycle)
             if w1.shape[0] == 0:
                 factors = _bound_factors(east, south)
