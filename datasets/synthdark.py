@@ -34,7 +34,7 @@ from datasets.base import Dataset, Sequence, list_images
 from datasets.camera import SRGB_TO_LINEAR, NightCamera, encode_srgb8, lamp_pools
 from toolkit.cache import build_once, cache_dir
 from toolkit.errors import ToolkitError
-from toolkit.io import atomic_write_text, format_boxes
+from toolkit.io import atomic_write_text, format_boxes, read_boxes
 from toolkit.registry import register_dataset
 
 VERSION = 1  # bump whenever rendering or geometry changes, so stale caches are not reused
@@ -437,9 +437,36 @@ class SynthDarkDataset(Dataset):
                     bar.update(1)
 
 
-def load_synthdark(light: str = "night", root: str | Path | None = None, seed: int = 0) -> Dataset:
-    """Geometry and ground truth now; frames rendered on first use into ``root`` (default: the cache)."""
-    root = Path(root) if root is not None else cache_dir("synthdark", f"v{VERSION}_seed{seed}")
+#: written beside a render's annotations: the version and seed its frames and ground truth come from
+RENDER_RECORD = "render.json"
+
+
+def _resolve_seed(root: Path, seed: Optional[int]) -> int:
+    """The seed of the render in ``root``: the one it records, else ``seed`` (default 0); a different
+    explicit ``seed`` is an error (its ground truth would not belong to the frames there)."""
+    record = root / RENDER_RECORD
+    if not record.is_file():
+        return 0 if seed is None else seed
+    try:
+        recorded = json.loads(record.read_text())["seed"]
+    except (ValueError, KeyError, TypeError) as exc:
+        raise ToolkitError(f"unreadable synthdark render record ({exc})", record) from exc
+    if seed is not None and seed != recorded:
+        raise ToolkitError(f"this root holds the synthdark render of seed {recorded}, not {seed}", record)
+    return int(recorded)
+
+
+def load_synthdark(light: str = "night", root: str | Path | None = None, seed: Optional[int] = None) -> Dataset:
+    """Geometry and ground truth now; frames rendered on first use into ``root`` (default: the cache).
+
+    With ``root`` and no ``seed``, the seed is the one the render there records (so ``--root`` of a
+    render with another seed is scored against its own ground truth), else 0."""
+    if root is None:
+        seed = 0 if seed is None else seed
+        root = cache_dir("synthdark", f"v{VERSION}_seed{seed}")
+    else:
+        root = Path(root)
+        seed = _resolve_seed(root, seed)
     sequences = []
     for index, (name, _, flags) in enumerate(RECIPES):
         geometry = make_geometry(index, seed)
@@ -447,28 +474,37 @@ def load_synthdark(light: str = "night", root: str | Path | None = None, seed: i
         attributes = {"IV": "IV" in flags, **derived_attributes(gt)}
         sequences.append(SynthDarkSequence(name, gt, frame_dir=root / name / light, attributes=attributes,
                                            geometry=geometry, light=light))
-    _write_annotations(root, sequences)
+    _write_annotations(root, sequences, seed)
     return SynthDarkDataset("synthdark" if light == "night" else f"synthdark_{light}", root, sequences)
 
 
-def _write_annotations(root: Path, sequences: list[SynthDarkSequence]) -> None:
-    """anno/<seq>.txt and attributes.json beside the frames, for users and other tools (written once)."""
-    marker = root / "attributes.json"
+def _write_annotations(root: Path, sequences: list[SynthDarkSequence], seed: int) -> None:
+    """anno/<seq>.txt, attributes.json and the render record beside the frames, for users and other
+    tools (written once). A root annotated before renders recorded their seed is checked instead: its
+    annotations must be this seed's ground truth."""
+    marker, record = root / "attributes.json", root / RENDER_RECORD
     if marker.exists():
+        if not record.exists():
+            first = root / "anno" / f"{sequences[0].name}.txt"
+            if first.is_file() and not np.array_equal(read_boxes(first), np.asarray(sequences[0].ground_truth)):
+                raise ToolkitError(f"annotations are not the ground truth of synthdark seed {seed} (rendered with "
+                                   "another seed, or by an older version): render it afresh in another folder", first)
+            atomic_write_text(record, json.dumps({"version": VERSION, "seed": seed}) + "\n")
         return
     for seq in sequences:
         atomic_write_text(root / "anno" / f"{seq.name}.txt", format_boxes(seq.ground_truth))
     atomic_write_text(marker, json.dumps({s.name: s.attributes for s in sequences}, indent=1))
+    atomic_write_text(record, json.dumps({"version": VERSION, "seed": seed}) + "\n")
 
 
 @register_dataset("synthdark")
-def load_synthdark_night(root: str | Path | None = None, seed: int = 0) -> Dataset:
+def load_synthdark_night(root: str | Path | None = None, seed: Optional[int] = None) -> Dataset:
     """The embedded night benchmark (default): 16 rendered aerial sequences through the night camera model."""
     return load_synthdark("night", root, seed)
 
 
 @register_dataset("synthdark_day")
-def load_synthdark_day(root: str | Path | None = None, seed: int = 0) -> Dataset:
+def load_synthdark_day(root: str | Path | None = None, seed: Optional[int] = None) -> Dataset:
     """The day twins of synthdark: same geometry and ground truth in normal light."""
     return load_synthdark("day", root, seed)
 

@@ -2,11 +2,14 @@
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
 
 from datasets.camera import frame_statistics
 from datasets.synthdark import FRAME_SIZE, RECIPES, make_geometry, render_sequence
+from toolkit.errors import ToolkitError
 from toolkit.evaluation.report import evaluate
 from toolkit.registry import create_dataset
 from toolkit.runner import RunSpec, run
@@ -79,9 +82,31 @@ def test_day_to_night_gap_for_csrt(twins, tmp_path):
 
 def test_training_frames_refuse_the_benchmark_seed(tmp_path):
     from datasets.synthdark import TRAINING_SEED, training_frames
-    from toolkit.errors import ToolkitError
 
     assert TRAINING_SEED != 0
     with pytest.raises(ToolkitError, match="seed 0 is the synthdark benchmark"):
         training_frames(tmp_path / "frames", seed=0)
     assert not (tmp_path / "frames").exists()  # refused before rendering or writing anything
+
+
+def test_a_root_keeps_the_seed_it_was_rendered_with(tmp_path):
+    """--root of a render with another seed must be scored against that seed's ground truth, and an
+    explicit other seed (or, for a render from before seeds were recorded, annotations that are not
+    the seed's) is an error naming the file, not a silent mismatch of frames and boxes."""
+    from datasets.synthdark import RENDER_RECORD, load_synthdark_night
+
+    root = tmp_path / "seed2"
+    rendered = load_synthdark_night(root=root, seed=2)  # annotations and the record; no frames needed
+    assert json.loads((root / RENDER_RECORD).read_text()) == {"version": 1, "seed": 2}
+    reloaded = load_synthdark_night(root=root)
+    for a, b in zip(rendered.sequences, reloaded.sequences):
+        np.testing.assert_array_equal(a.ground_truth, b.ground_truth)
+    assert not np.array_equal(reloaded.sequences[0].ground_truth,
+                              load_synthdark_night(root=tmp_path / "seed0").sequences[0].ground_truth)
+    with pytest.raises(ToolkitError, match="render of seed 2, not 0"):
+        load_synthdark_night(root=root, seed=0)
+    (root / RENDER_RECORD).unlink()  # as a render from before the record existed
+    with pytest.raises(ToolkitError, match="not the ground truth of synthdark seed 0"):
+        load_synthdark_night(root=root)
+    assert load_synthdark_night(root=root, seed=2).sequences[0].name == "car01"
+    assert (root / RENDER_RECORD).is_file()
