@@ -251,6 +251,7 @@ def bench_lime(repeat: int = 5) -> int:
     import os
 
     import cv2
+    import numba
 
     from enhancers.lime import LIME
     from enhancers.lime import solver as lime_solver
@@ -262,8 +263,6 @@ def bench_lime(repeat: int = 5) -> int:
         return 1
     day = cv2.imread(str(lime_dir / "1.png"))
     night = cv2.imread(str(night_dir / "00001.jpg"))
-    import numba
-
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
     threads = numba.get_num_threads()
     print(f"lime: alpha 0.15, strategy III (sigma 2), eps 1e-3; best of {repeat} (multigrid: {2 * repeat}); "
