@@ -553,32 +553,18 @@ def _apply_dot_par(x, mass, east, south, y, unit):
 
 
 @nb.njit(cache=True, fastmath=True, parallel=True)
-def _apply_dots_par(c, mass, east, south, v, r):
-    """:func:`_apply_dots` on threads: v = A c; returns (c·v, c·r, r·r)."""
+def _apply_dots_par(c, mass, east, south, v, a1, b1, a2, b2, a3, b3):
+    """:func:`_apply_dots` / :func:`_apply_dots3` on threads: v = A c; returns (a1·b1, a2·b2, a3·b3),
+    which may involve v (each piece's rows of v are done before its dots)."""
     h = c.shape[0]
     n = _n_blocks(h)
     pa, pb, pd = np.empty(n), np.empty(n), np.empty(n)
     for k in nb.prange(n):
         i0, i1 = k * ROW_BLOCK, min(h, (k + 1) * ROW_BLOCK)
         _apply_rows(c, mass, east, south, v, i0, i1, False)
-        pa[k] = _dot_rows(c, v, i0, i1)
-        pb[k] = _dot_rows(c, r, i0, i1)
-        pd[k] = _dot_rows(r, r, i0, i1)
-    return _sum(pa), _sum(pb), _sum(pd)
-
-
-@nb.njit(cache=True, fastmath=True, parallel=True)
-def _apply_dots3_par(c2, mass, east, south, v2, v1, r2):
-    """:func:`_apply_dots3` on threads: v2 = A c2; returns (c2·v1, c2·v2, c2·r2)."""
-    h = c2.shape[0]
-    n = _n_blocks(h)
-    pa, pb, pd = np.empty(n), np.empty(n), np.empty(n)
-    for k in nb.prange(n):
-        i0, i1 = k * ROW_BLOCK, min(h, (k + 1) * ROW_BLOCK)
-        _apply_rows(c2, mass, east, south, v2, i0, i1, False)
-        pa[k] = _dot_rows(c2, v1, i0, i1)
-        pb[k] = _dot_rows(c2, v2, i0, i1)
-        pd[k] = _dot_rows(c2, r2, i0, i1)
+        pa[k] = _dot_rows(a1, b1, i0, i1)
+        pb[k] = _dot_rows(a2, b2, i0, i1)
+        pd[k] = _dot_rows(a3, b3, i0, i1)
     return _sum(pa), _sum(pb), _sum(pd)
 
 
@@ -938,7 +924,7 @@ def _kcycle(ms, es, ss, ri, rc, ci, cc, chol, wb, wx, wc1, wv1, wr2, wc2, wv2, t
             big = rk.size >= PARALLEL_MIN
             if which[k] == 1:
                 if big:
-                    rho1, a1, rr = _apply_dots_par(c1, ms[k], es[k], ss[k], v1, rk)
+                    rho1, a1, rr = _apply_dots_par(c1, ms[k], es[k], ss[k], v1, c1, v1, c1, rk, rk, rk)
                     f1 = a1 / rho1
                     r2r2 = _residual_update_par(rk, f1, v1, r2)
                 else:
@@ -966,7 +952,7 @@ def _kcycle(ms, es, ss, ri, rc, ci, cc, chol, wb, wx, wc1, wv1, wr2, wc2, wv2, t
                 c2, v2 = wc2[k], wv2[k]
                 f1, rho1 = f1s[k], rho1s[k]
                 if big:
-                    gamma, beta, a2 = _apply_dots3_par(c2, ms[k], es[k], ss[k], v2, v1, r2)
+                    gamma, beta, a2 = _apply_dots_par(c2, ms[k], es[k], ss[k], v2, c2, v1, c2, v2, c2, r2)
                 else:
                     gamma, beta, a2 = _apply_dots3(c2, ms[k], es[k], ss[k], v2, v1, r2)
                 rho2 = beta - gamma * gamma / rho1
@@ -1085,14 +1071,10 @@ def _subtract_par(r, a, out):
             out[i, j] = r[i, j] - a[i, j]
 
 
-def bound_factors(east: np.ndarray, south: np.ndarray):
-    """Thomas factors of H_v = I + αL_v (per column) and H_h = I + αL_h (per row), float64, for
-    :func:`_energy_bound`."""
-    return _bound_factors(east, south)
-
-
 @nb.njit(cache=True, parallel=True)
 def _bound_factors(east, south):
+    """Thomas factors of H_v = I + αL_v (per column) and H_h = I + αL_h (per row), float64, for
+    :func:`_energy_bound`."""
     h, w = east.shape
     d_v, d_h = np.empty((h, w)), np.empty((h, w))
     for i in nb.prange(h):

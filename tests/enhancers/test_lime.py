@@ -162,7 +162,7 @@ def test_energy_bound_is_an_upper_bound_and_exact_at_the_error(small_system):
     t_hat, a_h, a_v = small_system
     east, south = S._edge_arrays(a_h, a_v, 0.15)
     a = S.assemble_matrix(a_h, a_v, 0.15)
-    factors = S.bound_factors(east, south)
+    factors = S._bound_factors(east, south)
     work = [np.empty_like(t_hat) for _ in range(4)]
     rng = np.random.default_rng(2)
     for _ in range(5):
