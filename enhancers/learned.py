@@ -4,7 +4,9 @@ and an Enhancer base that estimates per-pixel maps at a bounded resolution.
 Both networks estimate per-pixel maps from the image and then apply them by a fixed iteration, so
 a model exposes ``maps(x) -> tuple`` and ``apply_maps(x, *maps) -> image``. For inputs whose long
 side exceeds ``map_size`` the maps come from a bilinearly downscaled copy and are upsampled back;
-the iteration always runs at full resolution.
+the iteration always runs at full resolution. On the CPU fast path a uint8 frame with bounded maps
+never materialises the upsampled maps: a model's ``apply_maps_bgr`` interpolates them per pixel
+inside its iteration kernel (:func:`bilinear_taps`, :func:`blend_rows`, :func:`blend_columns`).
 """
 
 from __future__ import annotations
@@ -13,6 +15,7 @@ import os
 from pathlib import Path
 from typing import Optional
 
+import numba
 import numpy as np
 import torch
 import torch.nn.functional as F
@@ -72,10 +75,53 @@ def load_weights(model: nn.Module, path: str | os.PathLike, flush_denormals: boo
     return flushed
 
 
+@numba.njit(cache=True, parallel=True, nogil=True)
+def _rgb_planes(bgr, out):
+    for i in numba.prange(bgr.shape[0]):
+        for c in range(3):
+            for j in range(bgr.shape[1]):
+                out[2 - c, i, j] = np.float32(bgr[i, j, c] / 255.0)
+
+
 def to_network_input(bgr: np.ndarray) -> torch.Tensor:
     """uint8 BGR H×W×3 → 1×3×H×W float32 RGB/255 (float64 division then cast, as the authors' PIL path)."""
-    rgb = (bgr[:, :, ::-1] / 255.0).astype(np.float32)
-    return torch.from_numpy(np.ascontiguousarray(rgb.transpose(2, 0, 1)))[None]
+    out = np.empty((3, *bgr.shape[:2]), np.float32)
+    _rgb_planes(bgr, out)
+    return torch.from_numpy(out)[None]
+
+
+def bilinear_taps(in_size: int, out_size: int) -> tuple[np.ndarray, ...]:
+    """Source indices ``i0, i1`` and weights ``w0, w1`` of each output row (or column) of torch's
+    bilinear upsampling with ``align_corners=False`` and an explicit output size, in its float32
+    arithmetic: src = max((dst + ½)·in/out − ½, 0), i0 = ⌊src⌋, i1 = min(i0 + 1, in − 1). The scale
+    is float32 and src is rounded once, as a fused multiply-add: that reproduces torch 2.x's CPU
+    output to 6e-8, where rounding the product first is off by up to 3e-6 at 540 rows."""
+    scale = np.float64(np.float32(in_size) / np.float32(out_size))
+    src = np.maximum(scale * (np.arange(out_size) + 0.5) - 0.5, 0).astype(np.float32)
+    i0 = np.floor(src).astype(np.int64)
+    w1 = np.clip(src - i0.astype(np.float32), 0, 1).astype(np.float32)
+    i1 = np.where(i0 < in_size - 1, i0 + 1, i0)
+    return i0, i1, np.float32(1) - w1, w1
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def blend_rows(maps, a0, a1, w0, w1, row):
+    """``row[q, k]`` ← the vertical bilinear blend of rows ``a0``/``a1`` of the h×w×K ``maps``."""
+    for q in range(maps.shape[1]):
+        for k in range(maps.shape[2]):
+            row[q, k] = w0 * maps[a0, q, k] + w1 * maps[a1, q, k]
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def blend_columns(row, b0, b1, v0, v1, pixel):
+    """``pixel[k]`` ← the horizontal bilinear blend of columns ``b0``/``b1`` of a blended ``row``."""
+    for k in range(row.shape[1]):
+        pixel[k] = v0 * row[b0, k] + v1 * row[b1, k]
+
+
+def maps_nhwc(maps: tuple) -> np.ndarray:
+    """A model's 1×K_i×h×w map tensors as one contiguous h×w×ΣK_i float32 array."""
+    return np.ascontiguousarray(torch.cat([m[0] for m in maps], 0).permute(1, 2, 0).cpu().numpy(), np.float32)
 
 
 def find_weights(env_var: str, ours: Path, authors: Path) -> Optional[str]:
@@ -144,14 +190,21 @@ class LearnedEnhancer(Enhancer):
             return self.model.maps(x)
         return self.model.maps_from_outputs(*self.fast(x))
 
+    def map_scale(self, height: int, width: int) -> float:
+        """The factor (< 1 when bounded) by which the maps' input is downscaled from the image's."""
+        return 1.0 if not self.map_size else self.map_size / max(height, width)
+
+    @staticmethod
+    def downscale(x: torch.Tensor, scale: float) -> torch.Tensor:
+        return F.interpolate(x, scale_factor=scale, mode="bilinear", align_corners=False, antialias=True)
+
     @torch.inference_mode()
     def enhance_tensor(self, rgb: torch.Tensor) -> torch.Tensor:
         x = rgb.to(self.device, torch.float32)
         height, width = x.shape[-2:]
-        scale = 1.0 if not self.map_size else self.map_size / max(height, width)
+        scale = self.map_scale(height, width)
         if scale < 1.0:
-            small = F.interpolate(x, scale_factor=scale, mode="bilinear", align_corners=False, antialias=True)
-            maps = self.upsample_maps(self.maps(small), (height, width))
+            maps = self.upsample_maps(self.maps(self.downscale(x, scale)), (height, width))
         else:
             maps = self.maps(x)
         if self.fast is not None and hasattr(self.model, "apply_maps_"):
@@ -168,8 +221,17 @@ class LearnedEnhancer(Enhancer):
         return [F.interpolate(m.contiguous(memory_format=torch.channels_last), size=size, mode="bilinear",
                               align_corners=False) for m in maps]
 
-    def enhance(self, bgr: np.ndarray) -> np.ndarray:
-        out = self.enhance_tensor(to_network_input(bgr))[0]
+    def enhance(self, bgr: np.ndarray, fuse: bool = True) -> np.ndarray:
+        x = to_network_input(bgr)
+        scale = self.map_scale(*bgr.shape[:2])
+        if (fuse and scale < 1.0 and self.fast is not None and torch.device(self.device).type == "cpu"
+                and hasattr(self.model, "apply_maps_bgr")):
+            # Bounded maps on the CPU: upsampling fused into the iteration (~2× faster at 960×540;
+            # the same arithmetic as upsample_maps + apply_maps_ up to float rounding, ~5e-7).
+            with torch.inference_mode():
+                maps = self.maps(self.downscale(x, scale))
+            return self.model.apply_maps_bgr(bgr, maps, np.empty_like(bgr))
+        out = self.enhance_tensor(x)[0]
         rgb = (out * 255.0).round_().to(torch.uint8).permute(1, 2, 0).cpu().numpy()
         return np.ascontiguousarray(rgb[:, :, ::-1])
 

@@ -157,6 +157,7 @@ def bench_enhancers(repeat: int = 5, threads: tuple = (1, 2)) -> int:
     excluded), so pruning shows as a higher share. Fails if the fast maps differ by more than 1e-5."""
     import os
 
+    import numba
     import torch
 
     from enhancers.darklighter import DarkLighter
@@ -194,8 +195,10 @@ def bench_enhancers(repeat: int = 5, threads: tuple = (1, 2)) -> int:
     sizes = ((127, 127), (255, 255), (287, 287), (540, 960))
     images = {hw: rng.integers(0, 40, (*hw, 3), dtype=np.uint8) for hw in sizes}
     worst = max(_max_map_diff(plain, fast, images[hw]) for hw in sizes[:3])
+    saved_numba = numba.get_num_threads()
     for n in threads:
         torch.set_num_threads(n)
+        numba.set_num_threads(min(n, numba.config.NUMBA_NUM_THREADS))  # the frame path's fused steps
         peak = matmul_gflops()
         print(f"{n} thread{'s' if n > 1 else ''}: fp32 matmul peak (torch.mm 2048²) {peak:.0f} GFLOP/s; "
               f"load average {os.getloadavg()[0]:.2f}")
@@ -204,13 +207,17 @@ def bench_enhancers(repeat: int = 5, threads: tuple = (1, 2)) -> int:
             t_plain = _best_ms(lambda: plain(image), repeat)
             t_fast = _best_ms(lambda: fast(image), repeat)
             bounded = max(h, w) > (fast.map_size or 10 ** 9)
-            label = f"{w}×{h}" + (f" (maps at long side {fast.map_size})" if bounded else "")
+            label = f"{w}×{h}" + (f" (maps ≤ {fast.map_size} px)" if bounded else "")
             line = f"  {label:<34} plain {t_plain:7.1f} ms   fast {t_fast:7.1f} ms   {t_plain / t_fast:4.2f}x"
             if not bounded:
                 share = [h * w * flops_per_pixel / (t / 1000) / 1e9 / peak * 100 for t in (t_plain, t_fast)]
                 line += f"   of peak: plain {share[0]:4.0f} %, fast {share[1]:4.0f} %"
+            else:  # the fast path upsamples inside the steps; against materialised upsampled maps:
+                t_unfused = _best_ms(lambda: fast.enhance(image, fuse=False), repeat)
+                line += f"   (fast, maps upsampled first: {t_unfused:.1f} ms)"
             print(line)
     torch.set_num_threads(saved_threads)
+    numba.set_num_threads(saved_numba)
     print(f"  max |fast − plain| over the E/N maps at 127², 255², 287²: {worst:.1e} (limit 1e-5)")
 
     zfast, zplain = ZeroDCE(), ZeroDCE(fast=False)
