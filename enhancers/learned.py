@@ -24,7 +24,7 @@ from torch import nn
 from enhancers.base import Enhancer
 from toolkit.errors import ToolkitError
 
-BACKENDS = ("torch", "onnxruntime")  # who estimates the maps; the iterations stay in torch
+BACKENDS = ("torch", "onnxruntime")  # who estimates the maps; the iterations are ours (torch or numba)
 DENORMAL_FLUSH = 1e-30  # the released checkpoints hold ~20 K denormal weights (dead filters)
 SHARED_REFERENCE = Path(__file__).resolve().parents[2] / "shared" / "reference"
 
@@ -143,7 +143,7 @@ class LearnedEnhancer(Enhancer):
 
     ``backend="onnxruntime"`` estimates the maps with onnxruntime instead, on ``onnx_model`` (a file
     from ``toolkit export --dynamic-size``) or on an export of these weights made once in the cache
-    (:mod:`enhancers.export`); upsampling and the iterations stay in torch.
+    (:mod:`enhancers.export`); upsampling and the iterations stay as on the torch backend.
     """
 
     learned = True
