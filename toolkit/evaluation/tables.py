@@ -1,7 +1,8 @@
 """Tables from a report, in the DarkLighter paper's form, as Markdown, CSV and LaTeX (pandas).
 
 - ``scores``: every run — success AUC, precision@20 px, normalised precision, speed.
-- ``gains`` (paper Table I): per tracker, each enhancer's success/precision, absolute and % gain, and
+- ``gains`` (paper Table I): per run, success/precision, absolute and % gain over the baseline with its
+  95 % interval over sequences (paired bootstrap), and
   on day/night twins the fraction of the day→night gap it recovers.
 - ``attributes`` (paper Table II): per attribute, success/precision without and with each enhancer, Δ%.
 """
@@ -32,19 +33,29 @@ def gains_table(report: dict, subset: str = "ALL") -> pd.DataFrame:
     for g in report["gains"]:
         if g["subset"] != subset:
             continue
-        rows.append({"tracker": g["tracker"], "enhancer": g["enhancer"], "baseline": g["baseline"],
+        rows.append({"run": g["run"], "tracker": g["tracker"], "enhancer": g["enhancer"], "baseline": g["baseline"],
                      "success": g["success_auc"], "success_gain": g["success_auc"] - g["baseline_success_auc"],
                      "success_gain_pct": g["success_gain_pct"],
                      "precision": g["precision_20px"],
                      "precision_gain": g["precision_20px"] - g["baseline_precision_20px"],
                      "precision_gain_pct": g["precision_gain_pct"],
+                     **_interval("success_gain", g.get("success_gain_ci95")),
+                     **_interval("precision_gain", g.get("precision_gain_ci95")),
                      "gap_recovered_success": g.get("gap_recovered_success"),
                      "gap_recovered_precision": g.get("gap_recovered_precision")})
-    columns = ["tracker", "enhancer", "baseline", "success", "success_gain", "success_gain_pct",
+    columns = ["run", "tracker", "enhancer", "baseline", "success", "success_gain", "success_gain_pct",
                "precision", "precision_gain", "precision_gain_pct"]
+    if any("success_gain_ci95" in g for g in report["gains"]):
+        columns[7:7] = ["success_gain_ci95_low", "success_gain_ci95_high"]
+        columns += ["precision_gain_ci95_low", "precision_gain_ci95_high"]
     if any("gap_recovered_success" in g for g in report["gains"]):
         columns += ["gap_recovered_success", "gap_recovered_precision"]
     return pd.DataFrame(rows, columns=columns)
+
+
+def _interval(name: str, interval) -> dict:
+    low, high = interval if interval else (None, None)
+    return {f"{name}_ci95_low": low, f"{name}_ci95_high": high}
 
 
 def attributes_table(report: dict) -> pd.DataFrame:
@@ -52,12 +63,12 @@ def attributes_table(report: dict) -> pd.DataFrame:
     for g in report["gains"]:
         if g["subset"] == "ALL":
             continue
-        rows.append({"attribute": g["subset"], "tracker": g["tracker"], "enhancer": g["enhancer"],
+        rows.append({"attribute": g["subset"], "run": g["run"], "tracker": g["tracker"], "enhancer": g["enhancer"],
                      "success_without": g["baseline_success_auc"], "success_with": g["success_auc"],
                      "success_delta_pct": g["success_gain_pct"],
                      "precision_without": g["baseline_precision_20px"], "precision_with": g["precision_20px"],
                      "precision_delta_pct": g["precision_gain_pct"]})
-    columns = ["attribute", "tracker", "enhancer", "success_without", "success_with", "success_delta_pct",
+    columns = ["attribute", "run", "tracker", "enhancer", "success_without", "success_with", "success_delta_pct",
                "precision_without", "precision_with", "precision_delta_pct"]
     return pd.DataFrame(rows, columns=columns)
 
@@ -74,7 +85,7 @@ def to_markdown(frame: pd.DataFrame) -> str:
                 cells.append("–")
             elif isinstance(value, float):
                 cells.append(f"{value:+.2f}" if col.endswith("_pct") else
-                             f"{value:+.3f}" if col.endswith("_gain") else
+                             f"{value:+.3f}" if col.endswith(("_gain", "_ci95_low", "_ci95_high")) else
                              f"{value:.1f}" if col in ("fps", "enhancer_ms", "tracker_ms") else f"{value:.3f}")
             else:
                 cells.append(str(value))

@@ -11,7 +11,8 @@ import pytest
 from tests.conftest import shared_path
 from toolkit.cli import main
 from toolkit.errors import ToolkitError
-from toolkit.evaluation.report import evaluate
+from toolkit.evaluation.report import evaluate, paired_gain_interval
+from toolkit.evaluation.tables import gains_table
 from toolkit.registry import create_dataset
 
 
@@ -57,6 +58,32 @@ def test_attributes_gains_and_split(small):
     g = gains[("csrt_mygain", "ALL")]
     assert g["success_gain_pct"] == pytest.approx((b["overall"]["success_auc"] / a["overall"]["success_auc"] - 1) * 100)
     assert ("csrt_mygain", "IV") in gains
+    low, high = g["success_gain_ci95"]
+    assert low <= b["overall"]["success_auc"] - a["overall"]["success_auc"] <= high
+    assert "success_gain_ci95" not in gains[("csrt_mygain", "IV")]  # intervals for the overall rows only
+    row = gains_table(report).iloc[0]
+    assert (row["success_gain_ci95_low"], row["success_gain_ci95_high"]) == (low, high)
+
+
+def _runs(diffs):
+    """A run and its baseline whose per-sequence success AUCs differ by ``diffs``."""
+    base = {"per_sequence": {f"s{i:02d}": {"success_auc": 0.5} for i in range(len(diffs))}}
+    run = {"per_sequence": {f"s{i:02d}": {"success_auc": 0.5 + d} for i, d in enumerate(diffs)}}
+    return run, base
+
+
+def test_gain_interval_is_a_bootstrap_over_sequences():
+    assert paired_gain_interval(*_runs([0.1] * 6), "success_auc") == pytest.approx([0.1, 0.1])  # no spread
+    assert paired_gain_interval(*_runs([0.2]), "success_auc") is None
+    diffs = np.random.default_rng(3).normal(0.05, 0.1, 60)
+    low, high = paired_gain_interval(*_runs(diffs), "success_auc")
+    assert low < diffs.mean() < high
+    assert (high - low) == pytest.approx(2 * 1.96 * diffs.std(ddof=1) / np.sqrt(60), rel=0.2)  # normal theory
+    assert paired_gain_interval(*_runs(diffs), "success_auc") == [low, high]  # seeded: reproducible
+    # one lost track decides a small benchmark's mean, and the interval shows it
+    low, high = paired_gain_interval(*_runs([0.4, 0.0, 0.01, -0.01, 0.0, 0.02, 0.0, -0.02]), "success_auc")
+    assert low < 0.02 and high > 0.1
+    assert paired_gain_interval(*_runs([0.3, -0.1]), "success_auc") is not None  # 2 sequences: percentile
 
 
 def test_derived_attributes_when_none_given(tmp_path):
