@@ -7,6 +7,7 @@ Every user error surfaces as one line, ``toolkit: error: <file>:<line>: <what>``
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import sys
 from pathlib import Path
@@ -42,6 +43,16 @@ def _float_pair(value: str) -> tuple[float, float]:
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected LO,HI (two numbers), got {value!r}") from None
     return low, high
+
+
+def _positive_floats(value: str) -> tuple[float, ...]:
+    try:
+        numbers = tuple(float(v) for v in value.split(",") if v.strip())
+    except ValueError:
+        numbers = ()
+    if not numbers or not all(math.isfinite(n) and n > 0 for n in numbers):
+        raise argparse.ArgumentTypeError(f"expected positive numbers separated by commas, got {value!r}")
+    return numbers
 
 
 def _formatter(prog):
@@ -204,6 +215,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--resume", action="store_true", help="continue from OUT.ckpt (same step counter and batches)")
     p.add_argument("--synthesize-exposures", action="store_true",
                    help="turn each normal-light image into a multi-exposure stack with the night camera model")
+    p.add_argument("--exposure-factors", type=_positive_floats, metavar="F,F,...",
+                   help="with --synthesize-exposures: the stack's members as multiples of the night camera's "
+                        "auto-exposure (mean ≈ 10/255), e.g. 0.5,1,2,4,8,512,2048 to add over-exposed shots "
+                        "as SICE's brackets have (default: 0.5,1,2,4,8)"),
     p.add_argument("--vgg-weights", type=Path, metavar="PATH",
                    help="darklighter: ImageNet VGG-16 state dict (torchvision layout) for the semantic loss; "
                         "without it a fixed random VGG-16-shaped network is used (recorded in the model card)")
@@ -563,9 +578,13 @@ def cmd_export(args) -> int:
 def cmd_train(args) -> int:
     from toolkit.train import TrainConfig, card_path, checkpoint_path, train
 
+    if args.exposure_factors and not args.synthesize_exposures:
+        raise ToolkitError("--exposure-factors needs --synthesize-exposures")
+
     config = TrainConfig(model=args.model, images=[str(p) for p in args.images], out=str(args.out),
                          steps=args.steps, epochs=args.epochs, batch=args.batch, crop=args.crop,
                          seed=args.seed, synthesize_exposures=args.synthesize_exposures,
+                         **({"exposure_factors": args.exposure_factors} if args.exposure_factors else {}),
                          vgg_weights=str(args.vgg_weights) if args.vgg_weights else None,
                          loss_weights=args.loss_weights, device=args.device,
                          checkpoint_every=max(1, args.checkpoint_every),

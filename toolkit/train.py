@@ -139,6 +139,7 @@ class TrainConfig:
     clip: float = 0.1
     seed: int = 0
     synthesize_exposures: bool = False
+    exposure_factors: tuple = EXPOSURE_FACTORS  # the stack's members with synthesize_exposures
     vgg_weights: Optional[str] = None
     loss_weights: str = "code"
     device: str = "auto"
@@ -163,6 +164,9 @@ class TrainConfig:
             raise ToolkitError("--device cuda: no CUDA device available")
         defaults = AUTHORS_DEFAULTS if device.startswith("cuda") else CPU_DEFAULTS
         config = replace(self, device=device, batch=self.batch or defaults["batch"], crop=self.crop or defaults["crop"])
+        if not all(isinstance(f, (int, float)) and math.isfinite(f) and f > 0 for f in config.exposure_factors) \
+                or not config.exposure_factors:
+            raise ToolkitError(f"--exposure-factors must be positive numbers, got {config.exposure_factors!r}")
         if config.batch < 1 or config.crop < 16:
             raise ToolkitError("--batch must be ≥ 1 and --crop ≥ 16 (the 16×16-pixel lightness patches)")
         return config
@@ -175,6 +179,8 @@ class TrainConfig:
                   "--device", self.device]
         if self.synthesize_exposures:
             parts.append("--synthesize-exposures")
+            if tuple(self.exposure_factors) != EXPOSURE_FACTORS:
+                parts += ["--exposure-factors", ",".join(f"{f:g}" for f in self.exposure_factors)]
         if self.vgg_weights:
             parts += ["--vgg-weights", self.vgg_weights]
         if self.loss_weights != "code":
@@ -215,7 +221,8 @@ class Variant:
 class TrainingImages:
     """Crops for training: sample ``i`` is image ``i // len(variants)`` as variant ``i % len(variants)``."""
 
-    def __init__(self, folders: list[str], crop: int, synthesize_exposures: bool = False):
+    def __init__(self, folders: list[str], crop: int, synthesize_exposures: bool = False,
+                 exposure_factors: tuple = EXPOSURE_FACTORS):
         from datasets.camera import NightCamera
 
         self.files = find_images(folders)
@@ -223,7 +230,7 @@ class TrainingImages:
         self.camera = replace(NightCamera(), **EXPOSURE_LIGHT)
         self.variants = [Variant()]
         if synthesize_exposures:
-            self.variants = [Variant(f, noisy) for f in EXPOSURE_FACTORS for noisy in (True, False)] + [Variant()]
+            self.variants = [Variant(f, noisy) for f in exposure_factors for noisy in (True, False)] + [Variant()]
         # noise-free, lossless rendering: same light, no sensor noise, no JPEG
         self.clean_camera = replace(self.camera, shot_noise=0.0, read_noise=0.0, jpeg_quality=None)
         self._cache: dict[Path, np.ndarray] = {}
@@ -323,7 +330,7 @@ def train(config: TrainConfig, resume: bool = False, progress: bool = True) -> d
     device = torch.device(config.device)
     if device.type == "cpu":
         torch.set_flush_denormal(True)  # weight decay drives dead filters to denormals (README B.2)
-    data = TrainingImages(config.images, config.crop, config.synthesize_exposures)
+    data = TrainingImages(config.images, config.crop, config.synthesize_exposures, config.exposure_factors)
     schedule = BatchSchedule(data, config.batch, config.seed)
     total_steps = config.steps if config.steps is not None else config.epochs * schedule.steps_per_epoch
 
@@ -342,14 +349,18 @@ def train(config: TrainConfig, resume: bool = False, progress: bool = True) -> d
     ckpt = checkpoint_path(config.out)
     defining = {k: getattr(config, k) for k in TrainConfig.RUN_DEFINING}
     defining["data"] = data.describe()["files_sha256"]
+    defining["exposure_factors"] = [float(f) for f in config.exposure_factors] if config.synthesize_exposures else None
     if resume and ckpt.is_file():
         state = torch.load(ckpt, map_location="cpu", weights_only=True)
         if state.get("format") != CHECKPOINT_FORMAT:
             raise ToolkitError("not a training checkpoint of this toolkit", ckpt)
-        changed = sorted(k for k in defining if state["defining"].get(k) != defining[k])
+        saved = dict(state["defining"])
+        if "exposure_factors" not in saved:  # checkpoints from before the option: the default stack
+            saved["exposure_factors"] = [float(f) for f in EXPOSURE_FACTORS] if saved.get("synthesize_exposures") else None
+        changed = sorted(k for k in defining if saved.get(k) != defining[k])
         if changed:
             raise ToolkitError("cannot resume: the run differs from its checkpoint in "
-                               + ", ".join(f"{k} ({state['defining'].get(k)!r} → {defining[k]!r})" for k in changed), ckpt)
+                               + ", ".join(f"{k} ({saved.get(k)!r} → {defining[k]!r})" for k in changed), ckpt)
         model.load_state_dict(state["model"])
         optimiser.load_state_dict(state["optimizer"])
         step, history, elapsed = state["step"], state["history"], state["elapsed_s"]

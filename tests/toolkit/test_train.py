@@ -143,6 +143,26 @@ def test_synthesized_exposure_stacks(day_frames, tmp_path):
     assert card["data"]["synthesized_exposures"] == labels and card["data"]["samples_per_epoch"] == 22
 
 
+def test_exposure_factors_choose_the_stack(day_frames, tmp_path):
+    data = TrainingImages([str(day_frames)], 64, synthesize_exposures=True, exposure_factors=(1.0, 512.0))
+    labels = [v.label() for v in data.variants]
+    assert labels == ["x1", "x1-clean", "x512", "x512-clean", "original"]
+    over = data.sample(labels.index("x512-clean"), np.random.default_rng(0))
+    assert over.mean() > 0.8  # over-exposed: mostly clipped white
+    out = tmp_path / "over.pth"
+    args = ["train", "darklighter", "--images", str(day_frames), "--out", str(out), "--steps", "1", "--batch", "2",
+            "--crop", "32", "--device", "cpu", "--no-progress", "--synthesize-exposures"]
+    assert main(args + ["--exposure-factors", "1,512"]) == 0
+    card = json.loads(card_path(out).read_text())
+    assert card["command"].endswith("--synthesize-exposures --exposure-factors 1,512")
+    assert card["data"]["synthesized_exposures"] == labels
+    # a resumed run must use the same stack
+    assert main(args + ["--exposure-factors", "1,2", "--resume", "--steps", "2"]) == 2
+    assert main(args[:-1] + ["--exposure-factors", "1"]) == 2  # without --synthesize-exposures
+    with pytest.raises(SystemExit):
+        main(args + ["--exposure-factors", "1,-2"])
+
+
 def test_schedule_visits_every_sample_once_per_epoch(lime_images):
     data = TrainingImages([str(lime_images)], 32)
     schedule = BatchSchedule(data, 2, seed=5)
