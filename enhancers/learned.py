@@ -6,7 +6,7 @@ a model exposes ``maps(x) -> tuple`` and ``apply_maps(x, *maps) -> image``. For 
 side exceeds ``map_size`` the maps come from a bilinearly downscaled copy and are upsampled back;
 the iteration always runs at full resolution. On the CPU fast path a uint8 frame with bounded maps
 never materialises the upsampled maps: a model's ``apply_maps_bgr`` interpolates them per pixel
-inside its iteration kernel (:func:`bilinear_taps`, :func:`blend_rows`, :func:`blend_columns`).
+inside the iteration kernel (:func:`apply_upsampled_maps`, :func:`bilinear_taps`).
 """
 
 from __future__ import annotations
@@ -104,24 +104,35 @@ def bilinear_taps(in_size: int, out_size: int) -> tuple[np.ndarray, ...]:
     return i0, i1, np.float32(1) - w1, w1
 
 
-@numba.njit(cache=True, nogil=True, inline="always")
-def blend_rows(maps, a0, a1, w0, w1, row):
-    """``row[q, k]`` ← the vertical bilinear blend of rows ``a0``/``a1`` of the h×w×K ``maps``."""
-    for q in range(maps.shape[1]):
-        for k in range(maps.shape[2]):
-            row[q, k] = w0 * maps[a0, q, k] + w1 * maps[a1, q, k]
+@numba.njit(cache=True, parallel=True, nogil=True)
+def _apply_upsampling(steps, bgr, maps, r0, r1, rw0, rw1, c0, c1, cw0, cw1, out, quantize):
+    # h×w×K low-resolution maps blended per pixel as torch's bilinear (rows first), then the model's
+    # ``steps(v, pixel_maps, bgr_channel)`` on each channel, clamped; ``quantize``: ×255, rounded
+    for i in numba.prange(bgr.shape[0]):
+        row = np.empty((maps.shape[1], maps.shape[2]), np.float32)
+        pixel = np.empty(maps.shape[2], np.float32)
+        for q in range(maps.shape[1]):
+            for k in range(maps.shape[2]):
+                row[q, k] = rw0[i] * maps[r0[i], q, k] + rw1[i] * maps[r1[i], q, k]
+        for j in range(bgr.shape[1]):
+            for k in range(maps.shape[2]):
+                pixel[k] = cw0[j] * row[c0[j], k] + cw1[j] * row[c1[j], k]
+            for c in range(3):
+                v = steps(np.float32(bgr[i, j, c] / 255.0), pixel, c)
+                v = min(max(v, np.float32(0)), np.float32(1))
+                out[i, j, c] = np.rint(v * np.float32(255)) if quantize else v
 
 
-@numba.njit(cache=True, nogil=True, inline="always")
-def blend_columns(row, b0, b1, v0, v1, pixel):
-    """``pixel[k]`` ← the horizontal bilinear blend of columns ``b0``/``b1`` of a blended ``row``."""
-    for k in range(row.shape[1]):
-        pixel[k] = v0 * row[b0, k] + v1 * row[b1, k]
-
-
-def maps_nhwc(maps: tuple) -> np.ndarray:
-    """A model's 1×K_i×h×w map tensors as one contiguous h×w×ΣK_i float32 array."""
-    return np.ascontiguousarray(torch.cat([m[0] for m in maps], 0).permute(1, 2, 0).cpu().numpy(), np.float32)
+def apply_upsampled_maps(steps, bgr: np.ndarray, maps: tuple, out: np.ndarray) -> np.ndarray:
+    """A model's iteration on uint8 BGR ``bgr`` with its low-resolution ``maps`` (1×K_i×h×w tensors)
+    upsampled bilinearly on the fly, clamped to [0, 1]; into ``out`` (H×W×3 BGR: uint8 ×255 rounded,
+    or float32). ``steps(v, pixel_maps, c)`` is the model's numba iteration of one value of BGR
+    channel ``c`` given the ΣK_i map values at its pixel. Equals ``upsample_maps`` + ``apply_maps`` up
+    to float rounding."""
+    small = np.ascontiguousarray(torch.cat([m[0] for m in maps], 0).permute(1, 2, 0).cpu().numpy(), np.float32)
+    _apply_upsampling(steps, bgr, small, *bilinear_taps(small.shape[0], bgr.shape[0]),
+                      *bilinear_taps(small.shape[1], bgr.shape[1]), out, out.dtype == np.uint8)
+    return out
 
 
 def find_weights(env_var: str, ours: Path, authors: Path) -> Optional[str]:

@@ -15,7 +15,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from enhancers.learned import bilinear_taps, blend_columns, blend_rows, maps_nhwc
+from enhancers.learned import apply_upsampled_maps
 
 ITERATIONS = 8
 
@@ -32,22 +32,12 @@ def _apply_nhwc(x, gains, noise):  # x B×C×H×W; maps B×H×W×8: S ← (S −
                     x[b, c, i, j] = v
 
 
-@numba.njit(cache=True, parallel=True, nogil=True)
-def _apply_bgr_upsampling(bgr, maps, r0, r1, rw0, rw1, c0, c1, cw0, cw1, out, quantize):
-    # maps h×w×16 (8 gains, 8 noise) at low resolution, blended per pixel as torch's bilinear
-    half = maps.shape[2] // 2
-    for i in numba.prange(bgr.shape[0]):
-        row = np.empty((maps.shape[1], maps.shape[2]), np.float32)
-        pixel = np.empty(maps.shape[2], np.float32)
-        blend_rows(maps, r0[i], r1[i], rw0[i], rw1[i], row)
-        for j in range(bgr.shape[1]):
-            blend_columns(row, c0[j], c1[j], cw0[j], cw1[j], pixel)
-            for c in range(3):
-                v = np.float32(bgr[i, j, c] / 255.0)
-                for k in range(half):
-                    v = (v - pixel[half + k]) * pixel[k]
-                v = min(max(v, np.float32(0)), np.float32(1))
-                out[i, j, c] = np.rint(v * np.float32(255)) if quantize else v
+@numba.njit(cache=True, nogil=True, inline="always")
+def _pixel_steps(v, maps, channel):  # maps: 8 gains then 8 noise values at the pixel, shared by R, G, B
+    half = maps.shape[0] // 2
+    for k in range(half):
+        v = (v - maps[half + k]) * maps[k]
+    return v
 
 
 class MENet(nn.Module):
@@ -113,10 +103,7 @@ class MENet(nn.Module):
         """The eight steps on uint8 BGR ``bgr`` with low-resolution ``(gains, noise)`` upsampled
         bilinearly on the fly, clamped to [0, 1]; into ``out`` (H×W×3 BGR: uint8 ×255 rounded, or
         float32). Equals ``upsample_maps`` + ``apply_maps`` up to float rounding."""
-        small = maps_nhwc(maps)
-        _apply_bgr_upsampling(bgr, small, *bilinear_taps(small.shape[0], bgr.shape[0]),
-                              *bilinear_taps(small.shape[1], bgr.shape[1]), out, out.dtype == np.uint8)
-        return out
+        return apply_upsampled_maps(_pixel_steps, bgr, maps, out)
 
     def forward(self, x: torch.Tensor):
         """(enhanced image, gain maps, noise maps); the image is not clamped, as the authors'."""

@@ -17,28 +17,17 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from enhancers.learned import (SHARED_REFERENCE, LearnedEnhancer, bilinear_taps, blend_columns, blend_rows,
-                               find_weights, maps_nhwc)
+from enhancers.learned import SHARED_REFERENCE, LearnedEnhancer, apply_upsampled_maps, find_weights
 from toolkit.registry import register_enhancer
 
 ITERATIONS = 8
 
 
-@numba.njit(cache=True, parallel=True, nogil=True)
-def _apply_bgr_upsampling(bgr, curves, r0, r1, rw0, rw1, c0, c1, cw0, cw1, out, quantize):
-    # curves h×w×24 at low resolution (iteration i: R, G, B at 3i…3i+2), blended as torch's bilinear
-    for i in numba.prange(bgr.shape[0]):
-        row = np.empty((curves.shape[1], curves.shape[2]), np.float32)
-        pixel = np.empty(curves.shape[2], np.float32)
-        blend_rows(curves, r0[i], r1[i], rw0[i], rw1[i], row)
-        for j in range(bgr.shape[1]):
-            blend_columns(row, c0[j], c1[j], cw0[j], cw1[j], pixel)
-            for c in range(3):
-                v = np.float32(bgr[i, j, c] / 255.0)
-                for k in range(2 - c, curves.shape[2], 3):  # BGR channel c is RGB channel 2 − c
-                    v = v + pixel[k] * (v * v - v)
-                v = min(max(v, np.float32(0)), np.float32(1))
-                out[i, j, c] = np.rint(v * np.float32(255)) if quantize else v
+@numba.njit(cache=True, nogil=True, inline="always")
+def _pixel_steps(v, curves, channel):  # curves: 24 values at the pixel, iteration i's R, G, B at 3i…3i+2
+    for k in range(2 - channel, curves.shape[0], 3):  # BGR channel c is RGB channel 2 − c
+        v = v + curves[k] * (v * v - v)
+    return v
 
 
 class DCENet(nn.Module):
@@ -90,10 +79,7 @@ class DCENet(nn.Module):
         """The eight curve steps on uint8 BGR ``bgr`` with low-resolution curve maps upsampled
         bilinearly on the fly, clamped to [0, 1]; into ``out`` (H×W×3 BGR: uint8 ×255 rounded, or
         float32). Equals ``upsample_maps`` + ``apply_maps`` up to float rounding."""
-        small = maps_nhwc(maps)
-        _apply_bgr_upsampling(bgr, small, *bilinear_taps(small.shape[0], bgr.shape[0]),
-                              *bilinear_taps(small.shape[1], bgr.shape[1]), out, out.dtype == np.uint8)
-        return out
+        return apply_upsampled_maps(_pixel_steps, bgr, maps, out)
 
     def forward(self, x: torch.Tensor):
         """(image after 4 iterations, final image, curve maps), as the authors' forward; not clamped."""
