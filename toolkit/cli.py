@@ -93,6 +93,9 @@ def build_parser() -> argparse.ArgumentParser:
                                    "the tables (scores, gains, attributes as .md/.csv/.tex) to --out.")
     p.add_argument("--dataset", default=DEFAULT_DATASET, help="dataset name (default: %(default)s)")
     p.add_argument("--root", type=Path, help="dataset root (ground truth under anno/)")
+    p.add_argument("--dataset-seed", type=int, metavar="N",
+                   help="generated datasets (synthdark, synthdark_day): the scenes of seed N, rendered into "
+                        "their own cache folder (default: the seed a --root records, else 0)")
     p.add_argument("--results", type=Path, metavar="RUNS_DIR",
                    help="folder of run folders (default: runs/<dataset>)")
     p.add_argument("--runs", type=_csv, metavar="a,b", help="only these run folders")
@@ -112,6 +115,28 @@ def build_parser() -> argparse.ArgumentParser:
                    help="--check compares scores only, not the per-threshold curves")
     p.add_argument("--tol", type=float, default=1e-9, help="absolute tolerance for --check (default: %(default)g)")
     p.set_defaults(func=cmd_eval)
+
+    p = sub.add_parser("compare", formatter_class=_formatter,
+                       help="paired comparison of runs pooled over several reports, with 95 % intervals",
+                       description="Pair each run with a baseline (default: its tracker's identity run) and, with "
+                                   "--reference, with a reference run, sequence by sequence, in each report.json "
+                                   "written by `toolkit eval`, and pooled over all of them (every sequence weighs "
+                                   "the same). Prints the mean, the gain over the baseline, the difference to the "
+                                   "reference and the share of the reference's gain, each with a 95 % interval "
+                                   "(paired BCa bootstrap over sequences, 9,999 resamples, seed 0).",
+                       epilog="example (our DarkLighter weights against the authors', two synthdark seeds):\n"
+                              "  toolkit compare runs2/synthdark/report.json runs3/synthdark/report.json \\\n"
+                              "      --runs csrt_ours --reference csrt_authors --baseline csrt_identity")
+    p.add_argument("reports", nargs="+", metavar="[LABEL=]REPORT.json",
+                   help="reports to pool; LABEL names one in the table (default: <dataset>:<root folder>)")
+    p.add_argument("--runs", type=_csv, required=True, metavar="a,b", help="the runs to compare (run folder names)")
+    p.add_argument("--baseline", metavar="RUN", help="the run without enhancement (default: the identity run of "
+                                                     "each run's tracker)")
+    p.add_argument("--reference", metavar="RUN", help="also compare with this run, e.g. the authors' weights")
+    p.add_argument("--metric", default="success_auc", choices=["success_auc", "precision_20px", "norm_precision_0.20"],
+                   help="per-sequence score to compare (default: %(default)s)")
+    p.add_argument("--out", type=Path, help="also write compare.json, compare.md and compare.csv here")
+    p.set_defaults(func=cmd_compare)
 
     p = sub.add_parser("plot", formatter_class=_formatter, help="success/precision plots and gain charts",
                        description="Plot RUNS_DIR/report.json (computed first if absent): success and precision "
@@ -296,6 +321,9 @@ def add_run_arguments(p: argparse.ArgumentParser) -> None:
                    help="enhancer name(s) (default: identity)")
     p.add_argument("--dataset", default=DEFAULT_DATASET, help="dataset name (default: %(default)s, needs no data)")
     p.add_argument("--root", type=Path, help="dataset root folder (required for real benchmarks)")
+    p.add_argument("--dataset-seed", type=int, metavar="N",
+                   help="generated datasets (synthdark, synthdark_day): the scenes of seed N, rendered into "
+                        "their own cache folder (default: the seed a --root records, else 0)")
     p.add_argument("--results", type=Path, default=DEFAULT_RESULTS, help="result folder (default: %(default)s)")
     p.add_argument("--sequences", type=_csv, metavar="a,b", help="only these sequences")
     p.add_argument("--workers", type=int, help="local: parallel processes, one sequence each (default: 1); "
@@ -332,10 +360,15 @@ def add_run_arguments(p: argparse.ArgumentParser) -> None:
                      help="times a task is retried when its worker process dies (default: %(default)s)")
 
 
-def load_dataset(name: str, root: Optional[Path]):
+def load_dataset(name: str, root: Optional[Path], seed: Optional[int] = None):
     from toolkit.registry import create_dataset
 
-    return create_dataset(name, root=root) if root is not None else create_dataset(name)
+    params = {} if root is None else {"root": root}
+    if seed is not None:
+        if not _accepts("dataset", name, "seed"):
+            raise ToolkitError(f"dataset {name} is not generated from a seed: --dataset-seed does not apply")
+        params["seed"] = seed
+    return create_dataset(name, **params)
 
 
 def _accepts(kind: str, name: str, param: str) -> bool:
@@ -395,7 +428,7 @@ def cmd_run(args) -> int:
             raise ToolkitError(f"{', '.join(given)} only appl{'ies' if len(given) == 1 else 'y'} to --executor ray")
         executor = LocalExecutor(args.workers or 1)
     specs = specs_from_args(args)
-    dataset = load_dataset(args.dataset, args.root).select(args.sequences)
+    dataset = load_dataset(args.dataset, args.root, args.dataset_seed).select(args.sequences)
     try:
         folders = run(dataset, specs, args.results, force=args.force, progress=not args.no_progress,
                       executor=executor)
@@ -445,7 +478,7 @@ def cmd_eval(args) -> int:
     from toolkit.evaluation.report import compare_reports, evaluate, save_report
     from toolkit.evaluation.tables import to_markdown, write_tables
 
-    dataset = load_dataset(args.dataset, args.root).select(args.sequences)
+    dataset = load_dataset(args.dataset, args.root, args.dataset_seed).select(args.sequences)
     runs_dir = args.results or DEFAULT_RESULTS / dataset.name
     report = evaluate(dataset, runs_dir, runs=args.runs, convention=args.convention, baseline=args.baseline,
                       allow_length_mismatch=args.allow_length_mismatch)
@@ -470,6 +503,27 @@ def cmd_eval(args) -> int:
                 print("  " + line)
             return 1
         print(f"check passed against {args.check} (tol {args.tol:g})")
+    return 0
+
+
+def cmd_compare(args) -> int:
+    from toolkit.evaluation.compare import compare, report_label, to_markdown, write_comparison
+
+    reports = []
+    for item in args.reports:
+        label, sep, path = item.partition("=")
+        if not sep:
+            label, path = None, item
+        path = Path(path)
+        report = _read_json(path, "report")
+        if not isinstance(report, dict) or "runs" not in report:
+            raise ToolkitError("not a report.json written by `toolkit eval` (no runs)", path)
+        reports.append((label or report_label(report, path), report, path))
+    result = compare(reports, args.runs, baseline=args.baseline, reference=args.reference, metric=args.metric)
+    print(to_markdown(result))
+    if args.out:
+        paths = write_comparison(result, args.out)
+        print(f"written: {', '.join(str(p) for p in paths)}")
     return 0
 
 

@@ -193,9 +193,9 @@ def create_dataset(name: str, **kwargs: Any):
 
 
 def accepts_parameter(kind: str, name: str, param: str) -> Optional[bool]:
-    """Whether plug-in ``name`` of ``kind`` ("tracker" or "enhancer") takes keyword ``param``;
-    None when its factory's signature cannot be read."""
-    registry = TRACKERS if kind == "tracker" else ENHANCERS
+    """Whether plug-in ``name`` of ``kind`` ("tracker", "enhancer" or "dataset") takes keyword
+    ``param``; None when its factory's signature cannot be read."""
+    registry = {"tracker": TRACKERS, "enhancer": ENHANCERS, "dataset": DATASETS}[kind]
     try:
         return param in inspect.signature(registry.get(name).factory).parameters
     except (TypeError, ValueError):

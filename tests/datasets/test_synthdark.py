@@ -110,3 +110,27 @@ def test_a_root_keeps_the_seed_it_was_rendered_with(tmp_path):
         load_synthdark_night(root=root)
     assert load_synthdark_night(root=root, seed=2).sequences[0].name == "car01"
     assert (root / RENDER_RECORD).is_file()
+
+
+def test_dataset_seed_on_the_command_line(tmp_path, capsys):
+    """`--dataset-seed` reaches the generated datasets (run and eval) and is refused by the others."""
+    from toolkit.cli import load_dataset, main
+
+    seeded = load_dataset("synthdark", None, 3)
+    assert seeded.root.name.endswith("seed3")  # its own cache folder: never mixed with seed 0's frames
+    np.testing.assert_array_equal(seeded.sequences[0].ground_truth, make_geometry(0, 3).ground_truth())
+    runs = tmp_path / "runs"
+    (runs / "kcf_identity").mkdir(parents=True)
+    for seq in seeded.sequences:  # a perfect tracker of seed 3
+        np.savetxt(runs / "kcf_identity" / f"{seq.name}.txt", seq.ground_truth, delimiter=",")
+    assert main(["eval", "--dataset", "synthdark", "--dataset-seed", "3", "--results", str(runs),
+                 "--out", str(tmp_path / "ev")]) == 0
+    scores = json.loads((tmp_path / "ev" / "report.json").read_text())["runs"]["kcf_identity"]["overall"]
+    assert scores["success_auc"] == pytest.approx(20 / 21)  # perfect: pysot scores IoU 1 as a miss at threshold 1
+    capsys.readouterr()
+    # without the seed it is scored against seed 0's scenes, whose lengths differ: refused, naming a file
+    assert main(["eval", "--dataset", "synthdark", "--results", str(runs), "--out", str(tmp_path / "ev0")]) == 2
+    assert "kcf_identity" in capsys.readouterr().err
+    assert main(["run", "--tracker", "kcf", "--dataset", "uavdark135", "--root", str(tmp_path),
+                 "--dataset-seed", "3"]) == 2
+    assert "--dataset-seed does not apply" in capsys.readouterr().err

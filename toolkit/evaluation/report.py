@@ -136,10 +136,6 @@ def _pct(value: float, base: float) -> Optional[float]:
     return (value - base) / base * 100 if base else None
 
 
-GAIN_CONFIDENCE = 0.95
-BOOTSTRAP_RESAMPLES = 9999
-
-
 def paired_gain_interval(run: dict, base: dict, metric: str) -> Optional[list[float]]:
     """The 95 % confidence interval of ``run``'s gain over ``base`` in ``metric``, by a BCa bootstrap
     over sequences of the paired per-sequence differences (9,999 resamples, seed 0: reproducible).
@@ -147,23 +143,10 @@ def paired_gain_interval(run: dict, base: dict, metric: str) -> Optional[list[fl
     The overall score is the mean over sequences, so its gain is the mean of those differences; the
     interval says how much that mean would move on another draw of sequences like these. ``None``
     with fewer than 2 sequences; zero width when every sequence moves by the same amount."""
-    from scipy.stats import bootstrap
+    from toolkit.evaluation.compare import mean_interval
 
     names = sorted(base["per_sequence"])
-    diffs = np.array([run["per_sequence"][n][metric] - base["per_sequence"][n][metric] for n in names])
-    if len(diffs) < 2:
-        return None
-    if np.ptp(diffs) <= 1e-12 * max(1.0, float(np.abs(diffs).max())):
-        return [float(diffs.mean())] * 2
-    with np.errstate(all="ignore"):
-        ci = bootstrap((diffs,), np.mean, confidence_level=GAIN_CONFIDENCE, n_resamples=BOOTSTRAP_RESAMPLES,
-                       method="BCa", rng=np.random.default_rng(0)).confidence_interval
-    low, high = float(ci.low), float(ci.high)
-    if not (math.isfinite(low) and math.isfinite(high)):  # BCa undefined (e.g. 2 sequences): percentile
-        ci = bootstrap((diffs,), np.mean, confidence_level=GAIN_CONFIDENCE, n_resamples=BOOTSTRAP_RESAMPLES,
-                       method="percentile", rng=np.random.default_rng(0)).confidence_interval
-        low, high = float(ci.low), float(ci.high)
-    return [low, high]
+    return mean_interval(np.array([run["per_sequence"][n][metric] - base["per_sequence"][n][metric] for n in names]))
 
 
 def gains(report: dict, baseline: Optional[str] = None) -> list[dict]:
