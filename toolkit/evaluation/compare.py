@@ -103,7 +103,8 @@ def _row(label: str, run: str, baseline: str, reference: Optional[str], c: np.nd
     if r is not None:
         reference_gain = r - b
         interval = mean_interval(reference_gain)
-        share = float(gain.mean() / reference_gain.mean()) if reference_gain.mean() != 0 else None
+        # a share of a loss (or of nothing) is no share: only a reference that gains has one
+        share = float(gain.mean() / reference_gain.mean()) if reference_gain.mean() > 0 else None
         row.update({"reference": reference, "reference_mean": float(r.mean()),
                     "reference_gain": float(reference_gain.mean()), "reference_gain_ci95": interval,
                     "minus_reference": float((c - r).mean()), "minus_reference_ci95": mean_interval(c - r),
@@ -201,9 +202,12 @@ def to_markdown(result: dict) -> str:
                  f"{row['sequences_better']}/{row['sequences_worse']}"]
         if with_reference:
             share = row["share_of_reference_gain"]
-            share_text = "–" if share is None else f"{100 * share:.0f} %"
-            share_text += (f" {_interval_text(row['share_ci95'], percent=True)}" if row["share_ci95"]
-                           else " (reference gain not above 0: no interval)")
+            if share is None:
+                share_text = "– (the reference does not gain)"
+            elif row["share_ci95"]:
+                share_text = f"{100 * share:.0f} % {_interval_text(row['share_ci95'], percent=True)}"
+            else:
+                share_text = f"{100 * share:.0f} % (no interval: the reference's gain is not clearly above 0)"
             cells += [_fmt(row["reference_mean"], False),
                       f"{_fmt(row['reference_gain'])} {_interval_text(row['reference_gain_ci95'])}",
                       f"{_fmt(row['minus_reference'])} {_interval_text(row['minus_reference_ci95'])}", share_text]

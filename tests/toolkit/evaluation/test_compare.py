@@ -68,6 +68,10 @@ def test_share_has_no_interval_when_the_reference_gain_is_not_above_zero():
     row = result["rows"][0]
     assert row["reference_gain_ci95"][0] <= 0 and not row["reference_gain_significant"]
     assert row["share_ci95"] is None and row["share_of_reference_gain"] is not None
+    losing_ref = [b - 0.01 for b in BASE]
+    result = compare([("a", fake_report({"csrt_identity": BASE, "csrt_authors": losing_ref, "csrt_ours": OURS}),
+                       "a.json")], ["csrt_ours"], reference="csrt_authors")
+    assert result["rows"][0]["share_of_reference_gain"] is None  # no share of a loss
 
 
 def test_pooled_row_weighs_every_sequence_the_same():
