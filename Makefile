@@ -3,7 +3,7 @@ VENV ?= .venv
 PY := $(VENV)/bin/python
 PYTHON ?= python3
 
-.PHONY: setup demo test weights clean
+.PHONY: setup demo test weights darklighter-acceptance clean
 
 setup: $(VENV)/.installed
 
@@ -35,6 +35,35 @@ weights: setup
 		../shared/data/lime_lowlight --synthesize-exposures --steps $(ZERODCE_STEPS) --checkpoint-every 50 \
 		--out enhancers/zerodce/weights/zerodce_synthdark_s350.pth --resume & zd=$$!; \
 	wait $$dl && wait $$zd
+
+# DarkLighter weights against the authors' (README, "Our own weights"): CSRT (frame) and NanoTrack
+# (patch) with no enhancement, the authors' weights and WEIGHTS on darkened uav123_mini and synthdark
+# seeds 0 (the benchmark), 2 and 3 (held out), then `toolkit compare` per tracker, pooled over the
+# 52 sequences, into $(ACCEPTANCE)/csrt and $(ACCEPTANCE)/nanotrack. Resumable; ~1 h on 2 cores.
+WEIGHTS ?= enhancers/darklighter/weights/darklighter_synthdark_s350.pth
+AUTHORS ?= ../shared/reference/darklighter/official_Epoch193.pth
+ACCEPTANCE ?= runs/acceptance
+WORKERS ?= 2
+TOOLKIT ?= $(VENV)/bin/toolkit
+darklighter-acceptance: setup
+	$(TOOLKIT) darken --dataset uavdark135 --root ../shared/data/uav123_mini \
+		--out $(ACCEPTANCE)/uav123_mini_dark --no-progress
+	set -e; T="$(TOOLKIT)"; A=$(ACCEPTANCE); \
+	for bench in uav 0 2 3; do \
+		if [ $$bench = uav ]; then D="--dataset uavdark135 --root $$A/uav123_mini_dark"; R=$$A/uav; S=$$R/uavdark135; \
+		else D="--dataset synthdark --dataset-seed $$bench"; R=$$A/seed$$bench; S=$$R/synthdark; fi; \
+		for tm in csrt:frame nanotrack:patch; do t=$${tm%%:*}; m=$${tm#*:}; \
+			$$T run $$D --results $$R --tracker $$t --mode $$m --enhancer identity --workers $(WORKERS) --no-progress; \
+			$$T run $$D --results $$R --tracker $$t --mode $$m --enhancer darklighter --enhancer-weights $(AUTHORS) \
+				--name $${t}_authors --workers $(WORKERS) --no-progress; \
+			$$T run $$D --results $$R --tracker $$t --mode $$m --enhancer darklighter --enhancer-weights $(WEIGHTS) \
+				--name $${t}_ours --workers $(WORKERS) --no-progress; \
+		done; \
+		$$T eval $$D --results $$S --runs csrt_identity,csrt_authors,csrt_ours,nanotrack_identity,nanotrack_authors,nanotrack_ours \
+			> /dev/null; \
+		reports="$$reports $$S/report.json"; \
+	done; \
+	for t in csrt nanotrack; do $$T compare $$reports --runs $${t}_ours --reference $${t}_authors --out $$A/$$t; done
 
 test: setup
 	$(PY) -m pytest -q

@@ -142,6 +142,10 @@ def compare(reports: Sequence[tuple[str, dict, Path]], runs: Sequence[str], base
             b = np.array([base[n] for n in names])
             r = np.array([ref[n] for n in names]) if ref is not None else None
             rows.append(_row(label, run, base_name, reference, c, b, r))
+            # the scores themselves, so that a stored comparison can be re-checked or re-plotted
+            rows[-1]["per_sequence"] = {n: {"baseline": float(base[n]), "run": float(candidate[n]),
+                                            **({"reference": float(ref[n])} if ref is not None else {})}
+                                        for n in names}
             pooled[run]["c"].append(c)
             pooled[run]["b"].append(b)
             if r is not None:
@@ -168,7 +172,7 @@ def comparison_table(result: dict):
             if key.endswith("_ci95"):
                 low, high = value if value else (None, None)
                 entry[f"{key}_low"], entry[f"{key}_high"] = low, high
-            elif key != "reference_gain_significant":
+            elif key not in ("reference_gain_significant", "per_sequence"):
                 entry[key] = value
         flat.append(entry)
     return pd.DataFrame(flat)

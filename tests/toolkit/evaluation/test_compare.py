@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -139,3 +140,40 @@ def test_cli_pools_labelled_reports_and_writes_atomically(tmp_path, capsys):
     assert main(["compare", str(broken), "--runs", "csrt_ours"]) == 2
     err = capsys.readouterr().err
     assert f"{broken}:2: invalid JSON" in err
+
+
+STORED = Path(__file__).resolve().parents[3] / "results" / "darklighter_acceptance"
+
+
+@pytest.mark.parametrize("tracker", ["csrt", "nanotrack"])
+def test_stored_acceptance_comparison_is_reproduced(tracker):
+    """results/darklighter_acceptance holds the README's pooled comparison with the scores it came
+    from; recomputing it from those scores must give every number again (statistics unchanged)."""
+    stored = json.loads((STORED / tracker / "compare.json").read_text())
+    rows = [r for r in stored["rows"] if r["reports"] != POOLED]
+    labels = list(dict.fromkeys(r["reports"] for r in rows))
+    runs = list(dict.fromkeys(r["run"] for r in rows))
+    reports = []
+    for label in labels:
+        report = {"runs": {}}
+        for row in (r for r in rows if r["reports"] == label):
+            for role, name in (("baseline", row["baseline"]), ("reference", row["reference"]), ("run", row["run"])):
+                report["runs"][name] = {"tracker": tracker, "enhancer": None,
+                                        "per_sequence": {s: {stored["metric"]: v[role]}
+                                                         for s, v in row["per_sequence"].items()}}
+        reports.append((label, report, Path(label)))
+    again = compare(reports, runs, baseline=rows[0]["baseline"], reference=stored["reference"],
+                    metric=stored["metric"])
+    assert len(again["rows"]) == len(stored["rows"]) and len(rows) == len(labels) * len(runs)
+
+    def close(a, b):
+        if isinstance(a, dict):
+            return a.keys() == b.keys() and all(close(a[k], b[k]) for k in a)
+        if isinstance(a, list):
+            return len(a) == len(b) and all(close(x, y) for x, y in zip(a, b))
+        if isinstance(a, float) and isinstance(b, float):
+            return a == pytest.approx(b, abs=1e-12)
+        return a == b
+
+    for new, old in zip(again["rows"], stored["rows"]):
+        assert close(new, old), (new["reports"], new["run"])
