@@ -21,6 +21,10 @@ import numpy as np
 from toolkit.errors import ToolkitError
 
 _SEPARATORS = str.maketrans({",": " ", "\t": " ", ";": " "})
+# mkstemp creates files readable by their owner only; written files get the mode open() would give
+# (0o666 less the umask), read once here because reading it means setting it
+_UMASK = os.umask(0o022)
+os.umask(_UMASK)
 
 
 def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> None:
@@ -29,6 +33,7 @@ def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:
+        os.fchmod(fd, 0o666 & ~_UMASK)
         with os.fdopen(fd, "wb") as fh:
             fh.write(data)
             fh.flush()

@@ -39,3 +39,25 @@ def test_round_trip_is_exact(tmp_path):
     atomic_write_text(tmp_path / "r.txt", format_boxes(boxes))
     assert np.array_equal(read_boxes(tmp_path / "r.txt"), boxes)
     assert [p.name for p in tmp_path.iterdir()] == ["r.txt"]  # no temporary left behind
+
+
+def test_atomic_writes_get_the_usual_file_mode(tmp_path):
+    """Not mkstemp's owner-only 0o600: results must stay readable by the group and others as any
+    file the user writes (0o666 less the umask)."""
+    import os
+    import stat
+
+    old = os.umask(0o027)
+    try:
+        import toolkit.io as io_module
+
+        saved, io_module._UMASK = io_module._UMASK, 0o027
+        atomic_write_text(tmp_path / "a.txt", "1\n")
+        assert stat.S_IMODE((tmp_path / "a.txt").stat().st_mode) == 0o640
+        io_module._UMASK = 0o022
+        atomic_write_text(tmp_path / "a.txt", "2\n")  # replacing a file too
+        assert stat.S_IMODE((tmp_path / "a.txt").stat().st_mode) == 0o644
+        assert (tmp_path / "a.txt").read_text() == "2\n" and os.listdir(tmp_path) == ["a.txt"]
+    finally:
+        io_module._UMASK = saved
+        os.umask(old)
