@@ -40,16 +40,18 @@ weights: setup
 # (patch) with no enhancement, the authors' weights and WEIGHTS on darkened uav123_mini and synthdark
 # seeds 0 (the benchmark), 2 and 3 (held out), then `toolkit compare` per tracker, pooled over the
 # 52 sequences, into $(ACCEPTANCE)/csrt and $(ACCEPTANCE)/nanotrack. Resumable; ~1 h on 2 cores.
+# BENCHES picks a subset, e.g. BENCHES=uav (the real-video benchmark alone, a few minutes).
 WEIGHTS ?= enhancers/darklighter/weights/darklighter_synthdark_s350.pth
 AUTHORS ?= ../shared/reference/darklighter/official_Epoch193.pth
 ACCEPTANCE ?= runs/acceptance
 WORKERS ?= 2
+BENCHES ?= uav 0 2 3
 TOOLKIT ?= $(VENV)/bin/toolkit
 darklighter-acceptance: setup
 	$(TOOLKIT) darken --dataset uavdark135 --root ../shared/data/uav123_mini \
 		--out $(ACCEPTANCE)/uav123_mini_dark --no-progress
 	set -e; T="$(TOOLKIT)"; A=$(ACCEPTANCE); \
-	for bench in uav 0 2 3; do \
+	for bench in $(BENCHES); do \
 		if [ $$bench = uav ]; then D="--dataset uavdark135 --root $$A/uav123_mini_dark"; R=$$A/uav; S=$$R/uavdark135; \
 		else D="--dataset synthdark --dataset-seed $$bench"; R=$$A/seed$$bench; S=$$R/synthdark; fi; \
 		for tm in csrt:frame nanotrack:patch; do t=$${tm%%:*}; m=$${tm#*:}; \
