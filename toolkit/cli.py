@@ -512,7 +512,7 @@ def cmd_compare(args) -> int:
     reports = []
     for item in args.reports:
         label, sep, path = item.partition("=")
-        if not sep:
+        if not sep or Path(item).is_file():  # a file whose name holds "=" is a file, not LABEL=
             label, path = None, item
         path = Path(path)
         report = _read_json(path, "report")

@@ -135,6 +135,11 @@ def test_cli_pools_labelled_reports_and_writes_atomically(tmp_path, capsys):
     assert "share_ci95_low" in (out / "compare.csv").read_text().splitlines()[0]
     assert not list(out.glob("*.tmp*"))
 
+    odd = tmp_path / "lr=1e-4.json"  # an "=" in a file name is not a label
+    odd.write_text(paths[0].read_text())
+    assert main(["compare", str(odd), "--runs", "csrt_ours"]) == 0
+    assert "synthdark:v1_seed2" in capsys.readouterr().out
+
     broken = tmp_path / "broken.json"
     broken.write_text('{"runs": {\n  oops}')
     assert main(["compare", str(broken), "--runs", "csrt_ours"]) == 2
