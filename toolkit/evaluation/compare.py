@@ -81,7 +81,10 @@ def _scores(report: dict, run: str, metric: str, path: Path) -> dict[str, float]
     per_sequence = runs[run].get("per_sequence")
     if not per_sequence:
         raise ToolkitError(f"run {run} has no per-sequence scores (re-run `toolkit eval`)", path)
-    return {seq: float(v[metric]) for seq, v in per_sequence.items()}
+    try:
+        return {seq: float(v[metric]) for seq, v in per_sequence.items()}
+    except KeyError:
+        raise ToolkitError(f"run {run} has no per-sequence {metric} (re-run `toolkit eval`)", path) from None
 
 
 def _baseline_of(report: dict, run: str, path: Path) -> str:
@@ -127,6 +130,10 @@ def compare(reports: Sequence[tuple[str, dict, Path]], runs: Sequence[str], base
     labels = [label for label, _, _ in reports]
     if len(set(labels)) != len(labels):
         raise ToolkitError(f"a report is given twice (labels: {', '.join(labels)}); name them LABEL=REPORT.json")
+    conventions = {report.get("convention") for _, report, _ in reports}
+    if len(conventions) > 1:  # pooling scores of different definitions would mean nothing
+        raise ToolkitError("the reports were scored with different conventions "
+                           f"({', '.join(sorted(str(c) for c in conventions))}): re-run `toolkit eval` with one")
     rows, pooled = [], {run: {"c": [], "b": [], "r": [], "baselines": set()} for run in runs}
     for label, report, path in reports:
         for run in runs:
@@ -156,7 +163,7 @@ def compare(reports: Sequence[tuple[str, dict, Path]], runs: Sequence[str], base
             r = np.concatenate(p["r"]) if p["r"] else None
             rows.append(_row(POOLED, run, ",".join(sorted(p["baselines"])), reference,
                              np.concatenate(p["c"]), np.concatenate(p["b"]), r))
-    return {"metric": metric, "confidence": CONFIDENCE, "resamples": RESAMPLES, "method": "BCa bootstrap, paired, seed 0",
+    return {"metric": metric, "convention": conventions.pop(), "confidence": CONFIDENCE, "resamples": RESAMPLES, "method": "BCa bootstrap, paired, seed 0",
             "reports": {label: str(path) for label, _, path in reports}, "baseline": baseline,
             "reference": reference, "rows": rows}
 

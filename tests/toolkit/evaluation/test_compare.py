@@ -112,6 +112,9 @@ def test_bad_input_is_named():
     short = fake_report({"csrt_identity": BASE[:4], "csrt_ours": OURS})
     with pytest.raises(ToolkitError, match="different sequences"):
         compare([("a", short, "a.json")], ["csrt_ours"])
+    got10k = {**report, "convention": "got10k"}
+    with pytest.raises(ToolkitError, match="different conventions"):
+        compare([("a", {**report, "convention": "pysot"}, "a.json"), ("b", got10k, "b.json")], ["csrt_ours"])
     no_identity = fake_report({"csrt_lime": BASE, "csrt_ours": OURS})
     with pytest.raises(ToolkitError, match="no identity run of tracker csrt"):
         compare([("a", no_identity, "a.json")], ["csrt_ours"])
