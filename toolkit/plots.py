@@ -98,3 +98,37 @@ def plot_report(report: dict, out: Path) -> list[Path]:
             paths += curve_plot(report, group, kind, out / f"{kind}_{group}")
     paths += gain_chart(report, out / "gains")
     return paths
+
+
+def comparison_chart(result: dict, stem: Path) -> list[Path]:
+    """A forest plot of a ``toolkit compare`` result: per run, each report's gain over the baseline
+    and the pooled one as points with their 95 % intervals; with a reference, its gain beside them
+    (hollow), so "how much of the reference's gain" reads off each line."""
+    rows = result["rows"]
+    runs = list(dict.fromkeys(r["run"] for r in rows))
+    fig, axes = plt.subplots(1, len(runs), figsize=(4.2 * len(runs), 0.45 * len(rows) / len(runs) + 1.6),
+                             sharey=True, squeeze=False)
+    for ax, run in zip(axes[0], runs):
+        mine = [r for r in rows if r["run"] == run]
+        ys = np.arange(len(mine))[::-1].astype(float)
+        for y, row in zip(ys, mine):
+            pooled = row["reports"] == "POOLED"
+            if row.get("reference") is not None:
+                low, high = row["reference_gain_ci95"] or (row["reference_gain"],) * 2
+                ax.errorbar(row["reference_gain"], y - 0.18, xerr=[[row["reference_gain"] - low], [high - row["reference_gain"]]],
+                            fmt="o", mfc="white", color="tab:grey", capsize=2, markersize=5)
+            low, high = row["gain_ci95"] or (row["gain"],) * 2
+            ax.errorbar(row["gain"], y + 0.18 if row.get("reference") is not None else y,
+                        xerr=[[row["gain"] - low], [high - row["gain"]]], fmt="D" if pooled else "o",
+                        color="tab:blue", capsize=2, markersize=6 if pooled else 5)
+        ax.axvline(0, color="black", linewidth=0.8)
+        ax.set_yticks(ys, [f"{r['reports']} ({r['sequences']})" for r in mine], fontsize=8)
+        ax.set_title(run, fontsize=10)
+        ax.set_xlabel(f"{result['metric']} gain over the baseline")
+        ax.grid(True, axis="x", alpha=0.4)
+    if result.get("reference"):
+        axes[0][0].plot([], [], "o", color="tab:blue", label="run")
+        axes[0][0].plot([], [], "o", mfc="white", color="tab:grey", label=result["reference"])
+        axes[0][0].legend(fontsize=8, loc="best")
+    fig.suptitle("Paired gains with 95 % intervals (bootstrap over sequences)", fontsize=10)
+    return _save(fig, stem)

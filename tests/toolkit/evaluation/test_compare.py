@@ -136,6 +136,7 @@ def test_cli_pools_labelled_reports_and_writes_atomically(tmp_path, capsys):
     assert [r["reports"] for r in saved["rows"]] == ["synthdark:v1_seed2", "s3", POOLED]
     assert (out / "compare.md").read_text().count("\n| ") == 4  # header + 3 rows
     assert "share_ci95_low" in (out / "compare.csv").read_text().splitlines()[0]
+    assert (out / "compare.png").read_bytes()[:4] == b"\x89PNG" and (out / "compare.pdf").stat().st_size > 0
     assert not list(out.glob("*.tmp*"))
 
     odd = tmp_path / "lr=1e-4.json"  # an "=" in a file name is not a label
