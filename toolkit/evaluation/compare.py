@@ -141,6 +141,10 @@ def compare(reports: Sequence[tuple[str, dict, Path]], runs: Sequence[str], base
             base_name = baseline or _baseline_of(report, run, path)
             base = _scores(report, base_name, metric, path)
             ref = _scores(report, reference, metric, path) if reference else None
+            trackers = {report["runs"][name].get("tracker") for name in (run, reference) if name}
+            if len(trackers) > 1:
+                raise ToolkitError(f"run {run} and reference {reference} are different trackers "
+                                   f"({', '.join(sorted(map(str, trackers)))}): compare one tracker at a time", path)
             for other, scores in ((base_name, base), (reference, ref)):
                 if scores is not None and set(scores) != set(candidate):
                     raise ToolkitError(f"runs {run} and {other} were scored on different sequences", path)

@@ -115,6 +115,10 @@ def test_bad_input_is_named():
     got10k = {**report, "convention": "got10k"}
     with pytest.raises(ToolkitError, match="different conventions"):
         compare([("a", {**report, "convention": "pysot"}, "a.json"), ("b", got10k, "b.json")], ["csrt_ours"])
+    mixed = fake_report({"csrt_identity": BASE, "csrt_authors": REF})
+    mixed["runs"].update(fake_report({"nanotrack_ours": OURS, "nanotrack_identity": BASE}, tracker="nanotrack")["runs"])
+    with pytest.raises(ToolkitError, match="different trackers"):
+        compare([("a", mixed, "a.json")], ["nanotrack_ours"], reference="csrt_authors")
     no_identity = fake_report({"csrt_lime": BASE, "csrt_ours": OURS})
     with pytest.raises(ToolkitError, match="no identity run of tracker csrt"):
         compare([("a", no_identity, "a.json")], ["csrt_ours"])
