@@ -135,7 +135,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--reference", metavar="RUN", help="also compare with this run, e.g. the authors' weights")
     p.add_argument("--metric", default="success_auc", choices=["success_auc", "precision_20px", "norm_precision_0.20"],
                    help="per-sequence score to compare (default: %(default)s)")
-    p.add_argument("--out", type=Path, help="also write compare.json, compare.md and compare.csv here")
+    p.add_argument("--out", type=Path, help="also write compare.json (with the per-sequence scores), .md, .csv and a "
+                                             "forest plot of the gains (compare.png, .pdf) here")
     p.set_defaults(func=cmd_compare)
 
     p = sub.add_parser("plot", formatter_class=_formatter, help="success/precision plots and gain charts",

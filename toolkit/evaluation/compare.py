@@ -106,16 +106,15 @@ def _row(label: str, run: str, baseline: str, reference: Optional[str], c: np.nd
     if r is not None:
         reference_gain = r - b
         interval = mean_interval(reference_gain)
+        significant = interval is not None and interval[0] > 0
         # a share of a loss (or of nothing) is no share: only a reference that gains has one
         share = float(gain.mean() / reference_gain.mean()) if reference_gain.mean() > 0 else None
         row.update({"reference": reference, "reference_mean": float(r.mean()),
                     "reference_gain": float(reference_gain.mean()), "reference_gain_ci95": interval,
                     "minus_reference": float((c - r).mean()), "minus_reference_ci95": mean_interval(c - r),
-                    "share_of_reference_gain": share,
+                    "share_of_reference_gain": share, "reference_gain_significant": significant,
                     # a ratio over a denominator that may be ~0 has no useful interval
-                    "reference_gain_significant": bool(interval is not None and interval[0] > 0),
-                    "share_ci95": (bootstrap_interval([gain, reference_gain], _ratio_of_means)
-                                   if interval is not None and interval[0] > 0 else None)})
+                    "share_ci95": bootstrap_interval([gain, reference_gain], _ratio_of_means) if significant else None})
     return row
 
 
@@ -167,8 +166,8 @@ def compare(reports: Sequence[tuple[str, dict, Path]], runs: Sequence[str], base
             r = np.concatenate(p["r"]) if p["r"] else None
             rows.append(_row(POOLED, run, ",".join(sorted(p["baselines"])), reference,
                              np.concatenate(p["c"]), np.concatenate(p["b"]), r))
-    return {"metric": metric, "convention": conventions.pop(), "confidence": CONFIDENCE, "resamples": RESAMPLES, "method": "BCa bootstrap, paired, seed 0",
-            "reports": {label: str(path) for label, _, path in reports}, "baseline": baseline,
+    return {"metric": metric, "convention": conventions.pop(), "confidence": CONFIDENCE, "resamples": RESAMPLES,
+            "method": "BCa bootstrap, paired, seed 0", "reports": {label: str(path) for label, _, path in reports}, "baseline": baseline,
             "reference": reference, "rows": rows}
 
 
