@@ -245,6 +245,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="with --synthesize-exposures: the stack's members as multiples of the night camera's "
                         "auto-exposure (mean ≈ 10/255), e.g. 0.5,1,2,4,8,512,2048 to add over-exposed shots "
                         "as SICE's brackets have (default: 0.5,1,2,4,8)"),
+    p.add_argument("--exposure-lamps", type=int, default=0, metavar="N",
+                   help="with --synthesize-exposures: light each crop with 0..N neutral lamp pools besides "
+                        "the ambient light, so the stacks hold spatially uneven light (default: 0, even light)")
     p.add_argument("--vgg-weights", type=Path, metavar="PATH",
                    help="darklighter: ImageNet VGG-16 state dict (torchvision layout) for the semantic loss; "
                         "without it a fixed random VGG-16-shaped network is used (recorded in the model card)")
@@ -635,11 +638,14 @@ def cmd_train(args) -> int:
 
     if args.exposure_factors and not args.synthesize_exposures:
         raise ToolkitError("--exposure-factors needs --synthesize-exposures")
+    if args.exposure_lamps and not args.synthesize_exposures:
+        raise ToolkitError("--exposure-lamps needs --synthesize-exposures")
 
     config = TrainConfig(model=args.model, images=[str(p) for p in args.images], out=str(args.out),
                          steps=args.steps, epochs=args.epochs, batch=args.batch, crop=args.crop,
                          seed=args.seed, synthesize_exposures=args.synthesize_exposures,
                          **({"exposure_factors": args.exposure_factors} if args.exposure_factors else {}),
+                         exposure_lamps=args.exposure_lamps,
                          vgg_weights=str(args.vgg_weights) if args.vgg_weights else None,
                          loss_weights=args.loss_weights, device=args.device,
                          checkpoint_every=max(1, args.checkpoint_every),

@@ -67,6 +67,9 @@ CPU_DEFAULTS = {"batch": 8, "crop": 128}
 #: being shared by the three channels) stalls the brightening — measured: its lightness term went
 #: from 6.5 to only 5.7 in 400 steps while the colour term doubled.
 EXPOSURE_LIGHT = {"ambient_colour": (1.0, 1.0, 1.0), "lamp_count": 0}
+#: --exposure-lamps N: 0..N lamp pools per crop, neutral like the ambient light (the orange of the night
+#: model stalls training, above), so that a stack also holds spatially uneven light as real scenes do
+NEUTRAL_LAMP = (1.0, 1.0, 1.0)
 EXPOSURE_FACTORS = (0.5, 1.0, 2.0, 4.0, 8.0)
 IMAGE_CACHE_BYTES = 2 << 30
 CHECKPOINT_FORMAT = "toolkit-train-checkpoint/1"
@@ -144,6 +147,7 @@ class TrainConfig:
     seed: int = 0
     synthesize_exposures: bool = False
     exposure_factors: tuple = EXPOSURE_FACTORS  # the stack's members with synthesize_exposures
+    exposure_lamps: int = 0  # with synthesize_exposures: up to this many neutral lamp pools per crop
     vgg_weights: Optional[str] = None
     loss_weights: str = "code"
     device: str = "auto"
@@ -171,6 +175,8 @@ class TrainConfig:
         if not all(isinstance(f, (int, float)) and math.isfinite(f) and f > 0 for f in config.exposure_factors) \
                 or not config.exposure_factors:
             raise ToolkitError(f"--exposure-factors must be positive numbers, got {config.exposure_factors!r}")
+        if not isinstance(config.exposure_lamps, int) or config.exposure_lamps < 0:
+            raise ToolkitError(f"--exposure-lamps must be a whole number ≥ 0, got {config.exposure_lamps!r}")
         if config.batch < 1 or config.crop < 16:
             raise ToolkitError("--batch must be ≥ 1 and --crop ≥ 16 (the 16×16-pixel lightness patches)")
         return config
@@ -185,6 +191,8 @@ class TrainConfig:
             parts.append("--synthesize-exposures")
             if tuple(self.exposure_factors) != EXPOSURE_FACTORS:
                 parts += ["--exposure-factors", ",".join(f"{f:g}" for f in self.exposure_factors)]
+            if self.exposure_lamps:
+                parts += ["--exposure-lamps", str(self.exposure_lamps)]
         if self.vgg_weights:
             parts += ["--vgg-weights", self.vgg_weights]
         if self.loss_weights != "code":
@@ -226,12 +234,14 @@ class TrainingImages:
     """Crops for training: sample ``i`` is image ``i // len(variants)`` as variant ``i % len(variants)``."""
 
     def __init__(self, folders: list[str], crop: int, synthesize_exposures: bool = False,
-                 exposure_factors: tuple = EXPOSURE_FACTORS):
+                 exposure_factors: tuple = EXPOSURE_FACTORS, exposure_lamps: int = 0):
         from datasets.camera import NightCamera
 
         self.files = find_images(folders)
         self.crop = crop
         self.camera = replace(NightCamera(), **EXPOSURE_LIGHT)
+        if exposure_lamps:
+            self.camera = replace(self.camera, lamp_count=exposure_lamps, lamp_colour=NEUTRAL_LAMP)
         self.variants = [Variant()]
         if synthesize_exposures:
             self.variants = [Variant(f, noisy) for f in exposure_factors for noisy in (True, False)] + [Variant()]
@@ -334,7 +344,8 @@ def train(config: TrainConfig, resume: bool = False, progress: bool = True) -> d
     device = torch.device(config.device)
     if device.type == "cpu":
         torch.set_flush_denormal(True)  # weight decay drives dead filters to denormals (README B.2)
-    data = TrainingImages(config.images, config.crop, config.synthesize_exposures, config.exposure_factors)
+    data = TrainingImages(config.images, config.crop, config.synthesize_exposures, config.exposure_factors,
+                          config.exposure_lamps if config.synthesize_exposures else 0)
     schedule = BatchSchedule(data, config.batch, config.seed)
     total_steps = config.steps if config.steps is not None else config.epochs * schedule.steps_per_epoch
 
@@ -354,6 +365,7 @@ def train(config: TrainConfig, resume: bool = False, progress: bool = True) -> d
     defining = {k: getattr(config, k) for k in TrainConfig.RUN_DEFINING}
     defining["data"] = data.describe()["files_sha256"]
     defining["exposure_factors"] = [float(f) for f in config.exposure_factors] if config.synthesize_exposures else None
+    defining["exposure_lamps"] = config.exposure_lamps if config.synthesize_exposures else 0
     if resume and ckpt.is_file():
         state = torch.load(ckpt, map_location="cpu", weights_only=True)
         if state.get("format") != CHECKPOINT_FORMAT:
@@ -361,6 +373,7 @@ def train(config: TrainConfig, resume: bool = False, progress: bool = True) -> d
         saved = dict(state["defining"])
         if "exposure_factors" not in saved:  # checkpoints from before the option: the default stack
             saved["exposure_factors"] = [float(f) for f in EXPOSURE_FACTORS] if saved.get("synthesize_exposures") else None
+        saved.setdefault("exposure_lamps", 0)  # and from before --exposure-lamps: lamp-free
         changed = sorted(k for k in defining if saved.get(k) != defining[k])
         if changed:
             raise ToolkitError("cannot resume: the run differs from its checkpoint in "

@@ -180,3 +180,33 @@ def test_config_errors():
         TrainConfig("other", ["x"], "o.pth", steps=1).resolved()
     cpu = TrainConfig("zerodce", ["x"], "o.pth", steps=1, device="cpu").resolved()
     assert (cpu.batch, cpu.crop) == (8, 128)
+
+
+def test_exposure_lamps_light_the_stack_unevenly(day_frames, tmp_path):
+    from datasets.camera import SRGB_TO_LINEAR
+
+    even = TrainingImages([str(day_frames)], 64, synthesize_exposures=True)
+    lamps = TrainingImages([str(day_frames)], 64, synthesize_exposures=True, exposure_lamps=3)
+    assert lamps.camera.lamp_count == 3 and lamps.camera.lamp_colour == (1.0, 1.0, 1.0)
+    x4_clean = [v.label() for v in even.variants].index("x4-clean")
+    day = [v.label() for v in even.variants].index("original")
+
+    def light_spread(data, seed):  # linear light over the day crop's: constant in even light
+        lit = np.rint(data.sample(x4_clean, np.random.default_rng(seed)) * 255).astype(np.uint8)
+        ref = np.rint(data.sample(day, np.random.default_rng(seed)) * 255).astype(np.uint8)  # the same crop
+        ok = (ref > 60) & (lit > 10) & (lit < 250)
+        gain = SRGB_TO_LINEAR[lit][ok] / SRGB_TO_LINEAR[ref][ok]
+        return gain.std() / gain.mean()
+
+    assert max(light_spread(even, s) for s in range(6)) < 0.08
+    assert sorted(light_spread(lamps, s) for s in range(6))[-3] > 0.15  # most crops get a pool or more
+    out = tmp_path / "lamps.pth"
+    args = ["train", "darklighter", "--images", str(day_frames), "--out", str(out), "--steps", "1", "--batch", "2",
+            "--crop", "32", "--device", "cpu", "--no-progress", "--synthesize-exposures"]
+    assert main(args + ["--exposure-lamps", "3"]) == 0
+    card = json.loads(card_path(out).read_text())
+    assert card["command"].endswith("--synthesize-exposures --exposure-lamps 3")
+    assert card["data"]["camera"]["lamp_count"] == 3
+    assert main(args + ["--exposure-lamps", "2", "--resume", "--steps", "2"]) == 2  # another light: refused
+    assert main(args[:-1] + ["--exposure-lamps", "3"]) == 2  # without --synthesize-exposures
+    assert main(args + ["--exposure-lamps", "-1"]) == 2
