@@ -190,7 +190,7 @@ class TrainConfig:
         if self.synthesize_exposures:
             parts.append("--synthesize-exposures")
             if tuple(self.exposure_factors) != EXPOSURE_FACTORS:
-                parts += ["--exposure-factors", ",".join(f"{f:g}" for f in self.exposure_factors)]
+                parts += ["--exposure-factors", ",".join(map(_exact_number, self.exposure_factors))]
             if self.exposure_lamps:
                 parts += ["--exposure-lamps", str(self.exposure_lamps)]
         if self.vgg_weights:
@@ -200,6 +200,12 @@ class TrainConfig:
         if self.init:
             parts += ["--init", self.init]
         return shlex.join(parts)
+
+
+def _exact_number(value: float) -> str:
+    """Shortest text that reads back as the same float (so the card's command resumes its own run)."""
+    text = repr(float(value))
+    return text[:-2] if text.endswith(".0") else text
 
 
 # --- data ----------------------------------------------------------------------------------------

@@ -4,6 +4,7 @@ enhancers, lower the loss, resume exactly, and synthesize exposure stacks with t
 from __future__ import annotations
 
 import json
+import shlex
 import shutil
 
 import numpy as np
@@ -159,6 +160,11 @@ def test_exposure_factors_choose_the_stack(day_frames, tmp_path):
     # a resumed run must use the same stack
     assert main(args + ["--exposure-factors", "1,2", "--resume", "--steps", "2"]) == 2
     assert main(args[:-1] + ["--exposure-factors", "1"]) == 2  # without --synthesize-exposures
+    # the card's command spells the factors exactly, so that it resumes its own run
+    assert main(args + ["--exposure-factors", "0.5,1.0000001"]) == 0
+    command = json.loads(card_path(out).read_text())["command"]
+    assert command.endswith("--exposure-factors 0.5,1.0000001")
+    assert main(shlex.split(command)[1:] + ["--no-progress", "--resume", "--steps", "2"]) == 0
     with pytest.raises(SystemExit):
         main(args + ["--exposure-factors", "1,-2"])
 

@@ -126,9 +126,17 @@ def compare(reports: Sequence[tuple[str, dict, Path]], runs: Sequence[str], base
     compared run must hold the same sequences as its baseline and reference in each report."""
     if metric not in METRICS:
         raise ToolkitError(f"unknown metric {metric} (choose from {', '.join(METRICS)})")
+    if len(set(runs)) != len(runs):  # a repeated run would count its sequences twice in the pooled row
+        raise ToolkitError(f"--runs names a run twice ({', '.join(runs)})")
+    seen: dict[Path, str] = {}
+    for _, _, path in reports:
+        resolved = Path(path).resolve()
+        if resolved in seen:  # pooled twice, its sequences would pass for new data
+            raise ToolkitError("this report is given twice", path)
+        seen[resolved] = str(path)
     labels = [label for label, _, _ in reports]
     if len(set(labels)) != len(labels):
-        raise ToolkitError(f"a report is given twice (labels: {', '.join(labels)}); name them LABEL=REPORT.json")
+        raise ToolkitError(f"two reports share a label (labels: {', '.join(labels)}); name them LABEL=REPORT.json")
     conventions = {report.get("convention") for _, report, _ in reports}
     if len(conventions) > 1:  # pooling scores of different definitions would mean nothing
         raise ToolkitError("the reports were scored with different conventions "
@@ -140,10 +148,12 @@ def compare(reports: Sequence[tuple[str, dict, Path]], runs: Sequence[str], base
             base_name = baseline or _baseline_of(report, run, path)
             base = _scores(report, base_name, metric, path)
             ref = _scores(report, reference, metric, path) if reference else None
-            trackers = {report["runs"][name].get("tracker") for name in (run, reference) if name}
-            if len(trackers) > 1:
-                raise ToolkitError(f"run {run} and reference {reference} are different trackers "
-                                   f"({', '.join(sorted(map(str, trackers)))}): compare one tracker at a time", path)
+            for role, other in (("baseline", base_name), ("reference", reference)):
+                trackers = {report["runs"][name].get("tracker") for name in (run, other) if name}
+                if len(trackers) > 1:  # the difference would be the tracker's, not the enhancer's
+                    raise ToolkitError(f"run {run} and {role} {other} are different trackers "
+                                       f"({', '.join(sorted(map(str, trackers)))}): compare one tracker at a time",
+                                       path)
             for other, scores in ((base_name, base), (reference, ref)):
                 if scores is not None and set(scores) != set(candidate):
                     raise ToolkitError(f"runs {run} and {other} were scored on different sequences", path)

@@ -107,8 +107,12 @@ def test_bad_input_is_named():
     report = fake_report({"csrt_identity": BASE, "csrt_ours": OURS})
     with pytest.raises(ToolkitError, match="no run csrt_theirs"):
         compare([("a", report, "a.json")], ["csrt_theirs"])
-    with pytest.raises(ToolkitError, match="given twice"):
+    with pytest.raises(ToolkitError, match="share a label"):
         compare([("a", report, "a.json"), ("a", report, "b.json")], ["csrt_ours"])
+    with pytest.raises(ToolkitError, match="a.json: this report is given twice"):  # under two labels as well
+        compare([("a", report, "a.json"), ("b", report, "./a.json")], ["csrt_ours"])
+    with pytest.raises(ToolkitError, match="names a run twice"):
+        compare([("a", report, "a.json"), ("b", report, "b.json")], ["csrt_ours", "csrt_ours"])
     short = fake_report({"csrt_identity": BASE[:4], "csrt_ours": OURS})
     with pytest.raises(ToolkitError, match="different sequences"):
         compare([("a", short, "a.json")], ["csrt_ours"])
@@ -117,8 +121,10 @@ def test_bad_input_is_named():
         compare([("a", {**report, "convention": "pysot"}, "a.json"), ("b", got10k, "b.json")], ["csrt_ours"])
     mixed = fake_report({"csrt_identity": BASE, "csrt_authors": REF})
     mixed["runs"].update(fake_report({"nanotrack_ours": OURS, "nanotrack_identity": BASE}, tracker="nanotrack")["runs"])
-    with pytest.raises(ToolkitError, match="different trackers"):
+    with pytest.raises(ToolkitError, match="reference csrt_authors are different trackers"):
         compare([("a", mixed, "a.json")], ["nanotrack_ours"], reference="csrt_authors")
+    with pytest.raises(ToolkitError, match="baseline csrt_identity are different trackers"):
+        compare([("a", mixed, "a.json")], ["nanotrack_ours"], baseline="csrt_identity")
     no_identity = fake_report({"csrt_lime": BASE, "csrt_ours": OURS})
     with pytest.raises(ToolkitError, match="no identity run of tracker csrt"):
         compare([("a", no_identity, "a.json")], ["csrt_ours"])
