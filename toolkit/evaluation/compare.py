@@ -128,12 +128,12 @@ def compare(reports: Sequence[tuple[str, dict, Path]], runs: Sequence[str], base
         raise ToolkitError(f"unknown metric {metric} (choose from {', '.join(METRICS)})")
     if len(set(runs)) != len(runs):  # a repeated run would count its sequences twice in the pooled row
         raise ToolkitError(f"--runs names a run twice ({', '.join(runs)})")
-    seen: dict[Path, str] = {}
+    seen: set[Path] = set()
     for _, _, path in reports:
         resolved = Path(path).resolve()
         if resolved in seen:  # pooled twice, its sequences would pass for new data
             raise ToolkitError("this report is given twice", path)
-        seen[resolved] = str(path)
+        seen.add(resolved)
     labels = [label for label, _, _ in reports]
     if len(set(labels)) != len(labels):
         raise ToolkitError(f"two reports share a label (labels: {', '.join(labels)}); name them LABEL=REPORT.json")
