@@ -351,7 +351,7 @@ def train(config: TrainConfig, resume: bool = False, progress: bool = True) -> d
     if device.type == "cpu":
         torch.set_flush_denormal(True)  # weight decay drives dead filters to denormals (README B.2)
     data = TrainingImages(config.images, config.crop, config.synthesize_exposures, config.exposure_factors,
-                          config.exposure_lamps if config.synthesize_exposures else 0)
+                          config.exposure_lamps)
     schedule = BatchSchedule(data, config.batch, config.seed)
     total_steps = config.steps if config.steps is not None else config.epochs * schedule.steps_per_epoch
 

@@ -124,6 +124,12 @@ def test_cli_train_writes_weights_the_enhancer_loads(lime_images, tmp_path, caps
     assert main(["train", "zerodce", "--images", str(tmp_path / "missing"), "--out", str(out), "--steps", "1"]) == 2
 
 
+def stack_training_args(images, out) -> list[str]:
+    """`toolkit train` arguments for one tiny CPU step on synthesized stacks (``--synthesize-exposures`` last)."""
+    return ["train", "darklighter", "--images", str(images), "--out", str(out), "--steps", "1", "--batch", "2",
+            "--crop", "32", "--device", "cpu", "--no-progress", "--synthesize-exposures"]
+
+
 def test_synthesized_exposure_stacks(day_frames, tmp_path):
     data = TrainingImages([str(day_frames)], 64, synthesize_exposures=True)
     assert len(data.files) == 2 and len(data.variants) == 11 and len(data) == 22
@@ -151,8 +157,7 @@ def test_exposure_factors_choose_the_stack(day_frames, tmp_path):
     over = data.sample(labels.index("x512-clean"), np.random.default_rng(0))
     assert over.mean() > 0.8  # over-exposed: mostly clipped white
     out = tmp_path / "over.pth"
-    args = ["train", "darklighter", "--images", str(day_frames), "--out", str(out), "--steps", "1", "--batch", "2",
-            "--crop", "32", "--device", "cpu", "--no-progress", "--synthesize-exposures"]
+    args = stack_training_args(day_frames, out)
     assert main(args + ["--exposure-factors", "1,512"]) == 0
     card = json.loads(card_path(out).read_text())
     assert card["command"].endswith("--synthesize-exposures --exposure-factors 1,512")
@@ -207,8 +212,7 @@ def test_exposure_lamps_light_the_stack_unevenly(day_frames, tmp_path):
     assert max(light_spread(even, s) for s in range(6)) < 0.08
     assert sorted(light_spread(lamps, s) for s in range(6))[-3] > 0.15  # most crops get a pool or more
     out = tmp_path / "lamps.pth"
-    args = ["train", "darklighter", "--images", str(day_frames), "--out", str(out), "--steps", "1", "--batch", "2",
-            "--crop", "32", "--device", "cpu", "--no-progress", "--synthesize-exposures"]
+    args = stack_training_args(day_frames, out)
     assert main(args + ["--exposure-lamps", "3"]) == 0
     card = json.loads(card_path(out).read_text())
     assert card["command"].endswith("--synthesize-exposures --exposure-lamps 3")
