@@ -117,7 +117,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_eval)
 
     p = sub.add_parser("compare", formatter_class=_formatter,
-                       help="paired comparison of runs pooled over several reports, with 95 % intervals",
+                       help="paired comparison of runs pooled over several reports, with 95 %% intervals",
                        description="Pair each run with a baseline (default: its tracker's identity run) and, with "
                                    "--reference, with a reference run, sequence by sequence, in each report.json "
                                    "written by `toolkit eval`, and pooled over all of them (every sequence weighs "
