@@ -13,6 +13,7 @@ from __future__ import annotations
 import difflib
 import importlib
 import inspect
+import sys
 from dataclasses import dataclass
 from importlib import metadata
 from typing import Any, Callable, Iterator, Optional
@@ -49,6 +50,7 @@ class Registry:
         self._entries: dict[str, Entry] = {}
         self._discovered = False
         self._discovering = False
+        self._loading_source: str | None = None  # the entry point being imported, for its registrations
 
     # -- registration ---------------------------------------------------------------------------
     def register(self, name: str, factory: Callable[..., Any] | None = None, *, source: str | None = None):
@@ -57,13 +59,13 @@ class Registry:
             raise ToolkitError(f"{self.kind} name must be a non-empty lower-case string, got {name!r}")
 
         def decorator(obj: Callable[..., Any]) -> Callable[..., Any]:
+            where = source or self._loading_source or ("builtin" if self._is_builtin(obj) else "user")
             taken = self._entries.get(name)
             if taken is not None and taken.factory is not obj:
                 raise DuplicateNameError(
-                    f"{self.kind} name {name!r} is already registered by "
-                    f"{_qualname(taken.factory)} ({taken.source}); choose another name"
+                    f"{self.kind} name {name!r} is registered twice: by {_qualname(taken.factory)} "
+                    f"({taken.source}) and by {_qualname(obj)} ({where}); rename one of them"
                 )
-            where = source or ("builtin" if self._is_builtin(obj) else "user")
             self._entries[name] = Entry(name, obj, where)
             try:
                 obj.registered_name = name
@@ -100,13 +102,18 @@ class Registry:
 
     def _load_entry_point(self, ep: metadata.EntryPoint) -> None:
         dist = getattr(getattr(ep, "dist", None), "name", None) or ep.value
+        self._loading_source = f"entry point {dist}"
         try:
             obj = ep.load()
-        except Exception as exc:  # a broken third-party plug-in must not break the toolkit
-            raise ToolkitError(
-                f"entry point {ep.name!r} = {ep.value!r} in group {self.entry_point_group} "
-                f"(from {dist}) failed to load: {type(exc).__name__}: {exc}"
-            ) from exc
+        except DuplicateNameError:
+            raise
+        except Exception as exc:  # a broken third-party plug-in must not break the toolkit: warn, skip it
+            reason = (str(exc).strip().splitlines() or [""])[0][:200]
+            print(f"toolkit: warning: skipped {self.kind} plug-in {ep.name!r} = {ep.value!r} (from {dist}): "
+                  f"{type(exc).__name__}{': ' + reason if reason else ''}", file=sys.stderr)
+            return
+        finally:
+            self._loading_source = None
         if inspect.ismodule(obj):
             return  # importing the module ran its @register_* decorators
         if not any(e.factory is obj for e in self._entries.values()):

@@ -34,7 +34,7 @@ def test_register_and_create_with_keywords():
 def test_duplicate_name_is_an_error():
     registry = Registry("widget")
     registry.register("a", lambda: 1)
-    with pytest.raises(DuplicateNameError, match="already registered"):
+    with pytest.raises(DuplicateNameError, match=r"registered twice: by .*<lambda> \(user\) and by .*<lambda> \(user\)"):
         registry.register("a", lambda: 2)
 
 
@@ -77,3 +77,45 @@ def test_entry_point_plugin_is_discovered(tmp_path):
             "print(int(create_enhancer('brighten2x')(np.full((2, 3, 3), 60, np.uint8)).max()))")
     assert subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
                           check=True).stdout.strip() == "120"
+
+
+def _fake_distribution(root, name: str, module: str, source: str, entry_points: str) -> dict:
+    """A third-party package visible only through its .dist-info; returns the environment that sees it."""
+    (root / f"{module}.py").write_text(textwrap.dedent(source))
+    dist = root / f"{name.replace('-', '_')}-0.1.dist-info"
+    dist.mkdir()
+    (dist / "METADATA").write_text(f"Metadata-Version: 2.1\nName: {name}\nVersion: 0.1\n")
+    (dist / "entry_points.txt").write_text(entry_points)
+    return dict(os.environ, PYTHONPATH=os.pathsep.join([str(root), str(REPO)]))
+
+
+def test_a_broken_plugin_is_skipped_with_one_warning(tmp_path):
+    env = _fake_distribution(tmp_path, "broken-plugin", "broken_plugin", "import no_such_module_here\n",
+                             "[toolkit.enhancers]\nbroken = broken_plugin:Thing\n")
+    done = subprocess.run([sys.executable, "-m", "toolkit", "list", "enhancers"], env=env,
+                          capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    assert "darklighter" in done.stdout and "broken" not in done.stdout  # every other plug-in still works
+    warnings = [line for line in done.stderr.splitlines() if "warning" in line]
+    assert len(warnings) == 1 and "Traceback" not in done.stderr
+    assert "'broken'" in warnings[0] and "broken-plugin" in warnings[0] and "ModuleNotFoundError" in warnings[0]
+    run = subprocess.run([sys.executable, "-c", "from toolkit.registry import create_enhancer; "
+                          "print(create_enhancer('identity').name)"], env=env, capture_output=True, text=True)
+    assert run.returncode == 0 and run.stdout.strip() == "identity"
+
+
+def test_a_plugin_taking_a_builtin_name_is_one_line_naming_both(tmp_path):
+    env = _fake_distribution(tmp_path, "clash-plugin", "clash_plugin", '''
+        from enhancers.base import Enhancer
+        from toolkit.registry import register_enhancer
+
+        @register_enhancer("lime")
+        class MyLime(Enhancer):
+            """Takes a built-in name."""
+    ''', "[toolkit.enhancers]\nclash = clash_plugin\n")
+    done = subprocess.run([sys.executable, "-m", "toolkit", "list", "enhancers"], env=env,
+                          capture_output=True, text=True)
+    assert done.returncode == 2 and "Traceback" not in done.stderr
+    (line,) = done.stderr.strip().splitlines()
+    assert "'lime'" in line and "enhancers.lime" in line and "(builtin)" in line
+    assert "clash_plugin.MyLime" in line and "entry point clash-plugin" in line
