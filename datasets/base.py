@@ -60,8 +60,9 @@ class Sequence:
         return read_image(self.frame_paths[index])
 
     def frames(self) -> Iterator[np.ndarray]:
+        same_size = SameSize(f"sequence {self.name}")
         for path in self.frame_paths:
-            yield read_image(path)
+            yield same_size(read_image(path), path)
 
 
 class Dataset:
@@ -115,10 +116,56 @@ def list_images(folder: Path) -> list[Path]:
 
 
 def read_image(path: Path) -> np.ndarray:
-    image = cv2.imread(str(path), cv2.IMREAD_COLOR)
+    """The BGR uint8 image in ``path``; a missing, truncated or undecodable file is a one-line error."""
+    try:
+        data = Path(path).read_bytes()
+    except FileNotFoundError:
+        raise ToolkitError("cannot read image: file not found", path) from None
+    except OSError as exc:
+        raise ToolkitError(f"cannot read image: {exc.strerror or exc}", path) from None
+    return decode_image(data, path)
+
+
+def decode_image(data: bytes, path: str | os.PathLike) -> np.ndarray:
+    """Decode an encoded image as ``cv2.imread`` does, refusing partial decodes.
+
+    OpenCV decodes a truncated JPEG or PNG into an image whose missing part is grey, and only warns on
+    stderr: a tracker then runs on grey frames and the run exits 0. A JPEG must end with its
+    end-of-image marker and a PNG with its IEND chunk (trailing zero padding allowed).
+    """
+    problem = _truncation(data)
+    if problem:
+        raise ToolkitError(f"cannot read image: {problem}", path)
+    image = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_COLOR)
     if image is None:
-        raise ToolkitError("cannot read image (missing, truncated or not an image)", path)
+        raise ToolkitError("cannot read image (empty, corrupt or not an image)", path)
     return image
+
+
+def _truncation(data: bytes) -> Optional[str]:
+    if data[:3] == b"\xff\xd8\xff":
+        if not data.rstrip(b"\x00").endswith(b"\xff\xd9"):
+            return "truncated JPEG (no end-of-image marker)"
+    elif data[:8] == b"\x89PNG\r\n\x1a\n":
+        if not data.rstrip(b"\x00").endswith(b"IEND\xaeB`\x82"):
+            return "truncated PNG (no IEND chunk)"
+    return None
+
+
+class SameSize:
+    """Passes frames through, refusing one whose size differs from the first frame's of ``what``."""
+
+    def __init__(self, what: str):
+        self.what = what
+        self.shape: Optional[tuple] = None
+
+    def __call__(self, image: np.ndarray, path: str | os.PathLike) -> np.ndarray:
+        if self.shape is None:
+            self.shape = image.shape
+        elif image.shape != self.shape:
+            raise ToolkitError(f"frame is {image.shape[1]}×{image.shape[0]} but the first frame of {self.what} "
+                               f"is {self.shape[1]}×{self.shape[0]}", path)
+        return image
 
 
 def require_root(root: str | os.PathLike | None, dataset: str) -> Path:

@@ -120,13 +120,11 @@ class ShippedSequence:
         return len(self.ground_truth)
 
     def frames(self):
-        import cv2
+        from datasets.base import SameSize, decode_image  # the local runner's checks and messages
 
+        same_size = SameSize(f"sequence {self.name}")
         for data, path in zip(self.encoded, self.frame_names):
-            image = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_COLOR)
-            if image is None:  # the local runner's message (datasets.base.read_image), naming the file
-                raise ToolkitError("cannot read image (missing, truncated or not an image)", path)
-            yield image
+            yield same_size(decode_image(data, path), path)
 
 
 @dataclasses.dataclass(frozen=True)

@@ -73,11 +73,12 @@ class FolderSource(FrameSource):
             raise ToolkitError("no images in the frame folder", folder)
 
     def frames(self):
-        from datasets.base import read_image
+        from datasets.base import SameSize, read_image
 
+        same_size = SameSize("the folder")
         for path in self.paths:
             start = time.perf_counter()
-            frame = read_image(path)
+            frame = same_size(read_image(path), path)
             yield frame, time.perf_counter() - start
 
 
