@@ -35,12 +35,38 @@ def read_state_dict(path: str | os.PathLike) -> dict:
     except FileNotFoundError:
         raise ToolkitError("weights file not found", path) from None
     except Exception as exc:
-        raise ToolkitError(f"not a torch weights file: {type(exc).__name__}: {exc}", path) from None
+        raise ToolkitError(load_failure(exc, "a torch weights file"), path) from None
     if isinstance(data, dict) and isinstance(data.get("state_dict"), dict):
         data = data["state_dict"]
     if not isinstance(data, dict) or not all(isinstance(v, torch.Tensor) for v in data.values()):
         raise ToolkitError("expected a state dict (or {'state_dict': ...}) of tensors", path)
+    check_weight_values(data, path)
     return {k.removeprefix("module."): v for k, v in data.items()}
+
+
+def load_failure(exc: Exception, what: str) -> str:
+    """One line saying why ``torch.load(weights_only=True)`` refused a file, without echoing its bytes
+    (torch's own messages run over many lines and may quote the file's content)."""
+    if "Weights only load failed" in str(exc):
+        return (f"not loaded: the file holds pickled objects besides tensors, which weights-only loading never "
+                f"runs; save {what} as a plain state dict of tensors")
+    if isinstance(exc, IsADirectoryError):
+        return f"is a folder, not {what}"
+    return f"not {what} ({type(exc).__name__}: empty, truncated or another format)"
+
+
+def check_weight_values(state: dict, path: str | os.PathLike) -> None:
+    """Refuse integer, bool or complex tensors and NaN/inf values: loaded, they give black images or
+    NaN boxes without a word. Integer buffers such as BatchNorm's ``num_batches_tracked`` are allowed."""
+    for key, value in state.items():
+        if key.endswith("num_batches_tracked"):
+            continue
+        if not value.is_floating_point():
+            raise ToolkitError(f"weights must be floating point, but {key} is {str(value.dtype).removeprefix('torch.')}",
+                               path)
+    bad = [k for k, v in state.items() if v.is_floating_point() and not bool(torch.isfinite(v).all())]
+    if bad:
+        raise ToolkitError(f"weights hold NaN or inf values in {len(bad)} tensor(s), first {bad[0]}", path)
 
 
 def load_weights(model: nn.Module, path: str | os.PathLike, flush_denormals: bool = True) -> int:

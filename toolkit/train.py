@@ -318,6 +318,30 @@ class BatchSchedule:
 
 # --- checkpoints and outputs ---------------------------------------------------------------------
 
+def read_checkpoint(path: Path) -> dict:
+    """A training checkpoint written by :func:`train` (weights-only load: no pickled code runs); a
+    truncated, empty, foreign or incomplete file is a one-line error, never a traceback."""
+    from enhancers.learned import check_weight_values, load_failure
+
+    try:
+        state = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as exc:
+        raise ToolkitError(load_failure(exc, "a training checkpoint") + "; delete it to start over", path) from None
+    if not isinstance(state, dict) or state.get("format") != CHECKPOINT_FORMAT:
+        raise ToolkitError("not a training checkpoint of this toolkit; delete it to start over", path)
+    expected = {"step": int, "model": dict, "optimizer": dict, "history": list, "elapsed_s": float,
+                "defining": dict}
+    wrong = [k for k, kind in expected.items() if not isinstance(state.get(k), kind)
+             and not (kind is float and isinstance(state.get(k), int))]
+    if wrong:
+        raise ToolkitError(f"training checkpoint is incomplete or damaged (bad {', '.join(wrong)}); delete it to "
+                           "start over", path)
+    if not all(isinstance(v, torch.Tensor) for v in state["model"].values()):
+        raise ToolkitError("training checkpoint is damaged (model entries that are not tensors)", path)
+    check_weight_values(state["model"], path)
+    return state
+
+
 def checkpoint_path(out: str | os.PathLike) -> Path:
     out = Path(out)
     return out.with_name(out.name + ".ckpt")
@@ -373,9 +397,7 @@ def train(config: TrainConfig, resume: bool = False, progress: bool = True) -> d
     defining["exposure_factors"] = [float(f) for f in config.exposure_factors] if config.synthesize_exposures else None
     defining["exposure_lamps"] = config.exposure_lamps if config.synthesize_exposures else 0
     if resume and ckpt.is_file():
-        state = torch.load(ckpt, map_location="cpu", weights_only=True)
-        if state.get("format") != CHECKPOINT_FORMAT:
-            raise ToolkitError("not a training checkpoint of this toolkit", ckpt)
+        state = read_checkpoint(ckpt)
         saved = dict(state["defining"])
         if "exposure_factors" not in saved:  # checkpoints from before the option: the default stack
             saved["exposure_factors"] = [float(f) for f in EXPOSURE_FACTORS] if saved.get("synthesize_exposures") else None
@@ -384,8 +406,12 @@ def train(config: TrainConfig, resume: bool = False, progress: bool = True) -> d
         if changed:
             raise ToolkitError("cannot resume: the run differs from its checkpoint in "
                                + ", ".join(f"{k} ({saved.get(k)!r} → {defining[k]!r})" for k in changed), ckpt)
-        model.load_state_dict(state["model"])
-        optimiser.load_state_dict(state["optimizer"])
+        try:
+            model.load_state_dict(state["model"])
+            optimiser.load_state_dict(state["optimizer"])
+        except (RuntimeError, ValueError, KeyError, TypeError) as exc:
+            first = str(exc).strip().splitlines()[0][:200] if str(exc).strip() else type(exc).__name__
+            raise ToolkitError(f"cannot resume: the checkpoint does not fit the model ({first})", ckpt) from None
         step, history, elapsed = state["step"], state["history"], state["elapsed_s"]
 
     def save_checkpoint() -> None:
