@@ -55,6 +55,21 @@ def _positive_floats(value: str) -> tuple[float, ...]:
     return numbers
 
 
+def _map_size(value: str) -> int:
+    try:
+        size = int(value)
+    except ValueError:
+        size = -1
+    if size < 0:
+        raise argparse.ArgumentTypeError(f"expected a size in pixels >= 0 (0 = full resolution), got {value!r}")
+    return size
+
+
+MAP_SIZE_TRACKING_HELP = ("learned enhancers (darklighter, zerodce): estimate the maps on a copy whose long side "
+                          "is N px when the image is larger, and upsample them; 0 = full resolution, as the "
+                          "authors' code (default: the enhancer's tracking size, 320 px, see `toolkit list`)")
+
+
 def _formatter(prog):
     return argparse.RawDescriptionHelpFormatter(prog, max_help_position=32)
 
@@ -156,7 +171,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--weights", type=Path, help="enhancer weights file")
     p.add_argument("--backend", choices=["torch", "onnxruntime"], default="torch",
                    help="learned enhancers: who estimates the maps (default: %(default)s)")
-    p.add_argument("--out", type=Path, required=True, help="output folder")
+    p.add_argument("--map-size", type=_map_size, metavar="N",
+                   help="learned enhancers: estimate the maps on a copy whose long side is N px and upsample "
+                        "them (0 = full resolution; default: 0 here, which reproduces the authors' code at any "
+                        "size; `run` and `track` default to the enhancer's bounded tracking size)")
+    p.add_argument("--out", type=Path, required=True, help="output folder (must not be an input folder)")
     p.set_defaults(func=cmd_enhance)
 
     p = sub.add_parser("export", formatter_class=_formatter, help="export DarkLighter or Zero-DCE to ONNX",
@@ -164,7 +183,9 @@ def build_parser() -> argparse.ArgumentParser:
                                    "denormal-flushed convolutions, the maps and the eight iterations. Input "
                                    "'image' is float32 1×3×H×W RGB/255; outputs are 'enhanced' (clamped to "
                                    "[0, 1]) and the maps ('gains', 'noise' or 'curves'). Static H×W (--size) "
-                                   "unless --dynamic-size. Run it with onnxruntime, or build a TensorRT "
+                                   "unless --dynamic-size. The graph estimates the maps at its input's size "
+                                   "(full resolution; --map-size does not apply here: `run` and `track` bound "
+                                   "the maps by downscaling before the graph). Run it with onnxruntime, or build a TensorRT "
                                    "engine from it (see the README); --enhancer-backend onnxruntime in `run` "
                                    "and `track` uses the same graph.",
                        epilog="example:\n  toolkit export --enhancer darklighter --format onnx --out dl.onnx "
@@ -311,10 +332,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--max-latency-ms", type=float, metavar="L",
                    help="live sources only: drop frames older than L ms, always processing the newest; also the "
                         "budget the summary checks (default budget: 33 ms)")
-    p.add_argument("--weights", type=Path, help="tracker weights file")
+    p.add_argument("--weights", type=Path, help="tracker weights: a file, or a folder for nanotrack (its two ONNX files)")
     p.add_argument("--enhancer-weights", type=Path, help="enhancer weights file")
     p.add_argument("--enhancer-backend", choices=["torch", "onnxruntime"], default="torch",
                    help="learned enhancers: who estimates the maps (default: %(default)s)")
+    p.add_argument("--map-size", type=_map_size, metavar="N", help=MAP_SIZE_TRACKING_HELP)
     p.set_defaults(func=cmd_track)
     return parser
 
@@ -341,10 +363,11 @@ def add_run_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--roi-feather", type=float, default=0.0, metavar="F",
                    help="roi mode: fade the enhanced window into the frame over F × its side at each inner "
                         "edge, 0-0.5 (default: %(default)s, a hard edge)")
-    p.add_argument("--weights", type=Path, help="tracker weights file")
+    p.add_argument("--weights", type=Path, help="tracker weights: a file, or a folder for nanotrack (its two ONNX files)")
     p.add_argument("--enhancer-weights", type=Path, help="enhancer weights file")
     p.add_argument("--enhancer-backend", choices=["torch", "onnxruntime"], default="torch",
                    help="learned enhancers: who estimates the maps (default: %(default)s)")
+    p.add_argument("--map-size", type=_map_size, metavar="N", help=MAP_SIZE_TRACKING_HELP)
     p.add_argument("--name", help="run folder name (default: <tracker>_<enhancer>; one combination only)")
     p.add_argument("--force", action="store_true", help="re-run sequences that already have results")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
@@ -384,8 +407,8 @@ def _accepts(kind: str, name: str, param: str) -> bool:
 def _weights_param(kind: str, name: str, path: Optional[Path]) -> dict:
     if path is None:
         return {}
-    if not path.is_file():
-        raise ToolkitError(f"{kind} weights file not found", path)
+    if not path.exists():  # a file, or a folder for plug-ins whose weights are several files (nanotrack)
+        raise ToolkitError(f"{kind} weights not found", path)
     if not _accepts(kind, name, "weights"):
         raise ToolkitError(f"{kind} {name} has no learned weights: --{'weights' if kind == 'tracker' else 'enhancer-weights'} does not apply")
     return {"weights": str(path)}
@@ -401,6 +424,20 @@ def _enhancer_params(name: str, weights: Optional[Path], backend: Optional[str],
     return params
 
 
+def _map_size_param(name: str, size: Optional[int], explicit: bool = True) -> dict:
+    """``map_size`` for enhancer ``name`` from ``--map-size`` (0 = full resolution, None = its default).
+    ``explicit``: the user gave the flag, so an enhancer without maps is an error, not ignored."""
+    if size is None:
+        return {}
+    from toolkit.registry import accepts_parameter
+
+    if accepts_parameter("enhancer", name, "map_size") is True:
+        return {"map_size": size or None}
+    if explicit:
+        raise ToolkitError(f"enhancer {name} estimates no maps: --map-size does not apply")
+    return {}
+
+
 def specs_from_args(args) -> list:
     from toolkit.runner import RunSpec
 
@@ -408,8 +445,8 @@ def specs_from_args(args) -> list:
         raise ToolkitError("--name needs exactly one tracker and one enhancer")
     return [RunSpec(tracker=t, enhancer=e, mode=args.mode, name=args.name, roi_scale=args.roi_scale,
                     roi_feather=args.roi_feather, tracker_params=_weights_param("tracker", t, args.weights),
-                    enhancer_params=_enhancer_params(e, args.enhancer_weights, args.enhancer_backend,
-                                                     "--enhancer-backend"))
+                    enhancer_params={**_enhancer_params(e, args.enhancer_weights, args.enhancer_backend,
+                                                        "--enhancer-backend"), **_map_size_param(e, args.map_size)})
             for t in args.tracker for e in args.enhancer]
 
 
@@ -463,8 +500,23 @@ def cmd_list(args) -> int:
             ok, why = entry.availability()
             status = "ready" if ok else f"not runnable: {why}"
             source = "" if entry.source == "builtin" else f" [{entry.source}]"
-            print(f"  {entry.name:<16} {status:<10} {entry.description}{source}")
+            maps = _map_size_default(entry) if kind == "enhancers" else ""
+            print(f"  {entry.name:<16} {status:<10} {entry.description}{source}{maps}")
     return 0
+
+
+def _map_size_default(entry) -> str:
+    """Which map size each command uses for a learned enhancer (``--map-size``), as ``toolkit list`` shows it."""
+    import inspect
+
+    try:
+        parameter = inspect.signature(entry.factory).parameters.get("map_size")
+    except (TypeError, ValueError):
+        return ""
+    if parameter is None or parameter.default is inspect.Parameter.empty:
+        return ""
+    tracking = f"{parameter.default} px" if parameter.default else "full resolution"
+    return f" [maps: run/track {tracking}, enhance full resolution; --map-size N]"
 
 
 def _read_json(path: Path, what: str):
@@ -610,7 +662,9 @@ def cmd_enhance(args) -> int:
     if clash:
         raise ToolkitError(f"several inputs would write {clash[0]}.png; enhance them into separate folders")
     enhancer = create_enhancer(args.enhancer, **_enhancer_params(args.enhancer, args.weights, args.backend,
-                                                                 "--backend"))
+                                                                 "--backend"),
+                               **_map_size_param(args.enhancer, 0 if args.map_size is None else args.map_size,
+                                                 explicit=args.map_size is not None))
     for path in tqdm(files, desc=args.enhancer, unit="image", disable=None):
         ok, png = cv2.imencode(".png", enhancer(read_image(path)))
         if not ok:
@@ -669,8 +723,9 @@ def cmd_track(args) -> int:
     init_box = parse_box(args.init)
     spec = RunSpec(tracker=args.tracker, enhancer=args.enhancer, mode=args.mode, roi_scale=args.roi_scale,
                    roi_feather=args.roi_feather, tracker_params=_weights_param("tracker", args.tracker, args.weights),
-                   enhancer_params=_enhancer_params(args.enhancer, args.enhancer_weights,
-                                                    args.enhancer_backend, "--enhancer-backend"))
+                   enhancer_params={**_enhancer_params(args.enhancer, args.enhancer_weights,
+                                                       args.enhancer_backend, "--enhancer-backend"),
+                                    **_map_size_param(args.enhancer, args.map_size)})
     stem = f"camera{args.video.strip()}" if args.video.strip().isdigit() else (Path(args.video).stem or "video")
     out = args.out if args.out is not None else DEFAULT_RESULTS / "track" / f"{stem}_{args.tracker}_{args.enhancer}"
     summary = track_video(args.video, spec, init_box, out, start=args.start, show=args.show,

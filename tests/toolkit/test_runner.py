@@ -113,7 +113,7 @@ def test_patch_mode_on_a_frame_tracker_is_an_error(capsys, rendered):
     (["run", "--tracker", "csrtt"], "did you mean 'csrt'"),
     (["run", "--tracker", "csrt", "--enhancer", "identiti"], "did you mean 'identity'"),
     (["run", "--tracker", "csrt", "--dataset", "uavdark135", "--root", "/no/such/root"], "/no/such/root"),
-    (["run", "--tracker", "csrt", "--weights", "/no/such.pth"], "weights file not found"),
+    (["run", "--tracker", "csrt", "--weights", "/no/such.pth"], "weights not found"),
 ])
 def test_bad_input_is_one_line_error(capsys, tmp_path, argv, message):
     assert main(argv + ["--results", str(tmp_path)]) == 2
