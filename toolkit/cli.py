@@ -163,6 +163,20 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--root", type=Path, help="dataset root, when report.json must be computed")
     p.set_defaults(func=cmd_plot)
 
+    p = sub.add_parser("report", formatter_class=_formatter, help="a static results web site (plots, tables, frames)",
+                       description="Write a self-contained static site (opens from file://) from report.json files, "
+                                   "the result folders they were scored from and compare.json files: overview "
+                                   "(plots, Table I/II with intervals, speed), per-sequence scores, a page per "
+                                   "sequence (IoU over frames, the frames where runs disagree, night and enhanced, "
+                                   "with every box; a frame scrubber) and a page per comparison.")
+    p.add_argument("inputs", nargs="+", type=Path, metavar="RESULTS_OR_REPORT",
+                   help="report.json, compare.json, or a folder holding one")
+    p.add_argument("--out", type=Path, required=True, help="site folder (replaced whole, atomically)")
+    p.add_argument("--results", type=Path, action="append", metavar="RUNS_DIR",
+                   help="run folders of the i-th report, once per report (default: the report's folder if it "
+                        "holds them, else runs/<dataset>)")
+    p.set_defaults(func=cmd_report)
+
     p = sub.add_parser("enhance", formatter_class=_formatter, help="enhance images with any registered enhancer",
                        description="Enhance image files (or every image in the given folders) and write each "
                                    "as a lossless PNG of the same size, OUT/<input stem>.png.")
@@ -368,8 +382,11 @@ def add_run_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--enhancer-backend", choices=["torch", "onnxruntime"], default="torch",
                    help="learned enhancers: who estimates the maps (default: %(default)s)")
     p.add_argument("--map-size", type=_map_size, metavar="N", help=MAP_SIZE_TRACKING_HELP)
-    p.add_argument("--name", help="run folder name (default: <tracker>_<enhancer>; one combination only)")
-    p.add_argument("--force", action="store_true", help="re-run sequences that already have results")
+    p.add_argument("--name", help="run folder name, one component under RESULTS/<dataset>/ (default: "
+                                  "<tracker>_<enhancer>; one combination only)")
+    p.add_argument("--force", action="store_true",
+                   help="re-run sequences that already have results; a run folder holding results of another "
+                        "configuration (recorded in its run.json) is emptied first, instead of refused")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
     ray = p.add_argument_group("running on Ray (pip install \".[ray]\")")
     ray.add_argument("--executor", choices=["local", "ray"], default="local",
@@ -443,15 +460,20 @@ def specs_from_args(args) -> list:
 
     if args.name and len(args.tracker) * len(args.enhancer) > 1:
         raise ToolkitError("--name needs exactly one tracker and one enhancer")
+    if args.name is not None:
+        from toolkit.io import safe_component
+
+        safe_component(args.name, "run")  # it becomes a folder under --results: no separator, no ..
     return [RunSpec(tracker=t, enhancer=e, mode=args.mode, name=args.name, roi_scale=args.roi_scale,
                     roi_feather=args.roi_feather, tracker_params=_weights_param("tracker", t, args.weights),
                     enhancer_params={**_enhancer_params(e, args.enhancer_weights, args.enhancer_backend,
-                                                        "--enhancer-backend"), **_map_size_param(e, args.map_size)})
+                                                        "--enhancer-backend"),
+                                     **_map_size_param(e, args.map_size, explicit=len(args.enhancer) == 1)})
             for t in args.tracker for e in args.enhancer]
 
 
 def cmd_run(args) -> int:
-    from toolkit.runner import JobsFailed, LocalExecutor, run
+    from toolkit.runner import Interrupted, JobsFailed, LocalExecutor, run, stop_on_signals
 
     if args.workers is not None and args.workers < 1:
         raise ToolkitError("--workers must be at least 1")
@@ -471,8 +493,13 @@ def cmd_run(args) -> int:
     specs = specs_from_args(args)
     dataset = load_dataset(args.dataset, args.root, args.dataset_seed).select(args.sequences)
     try:
-        folders = run(dataset, specs, args.results, force=args.force, progress=not args.no_progress,
-                      executor=executor)
+        with stop_on_signals():  # SIGTERM/SIGHUP unwind as Ctrl-C does: workers stopped, nothing partial left
+            folders = run(dataset, specs, args.results, force=args.force, progress=not args.no_progress,
+                          executor=executor)
+    except Interrupted as stop:
+        print(f"toolkit: stopped by {stop.signame} (finished sequences are kept; run again to resume)",
+              file=sys.stderr)
+        return 128 + stop.signum
     except JobsFailed as failed:
         for name, folder in failed.folders.items():
             print(f"{name}: {folder}")
@@ -600,6 +627,14 @@ def cmd_plot(args) -> int:
         save_report(report, args.runs_dir)
     paths = plot_report(report, args.out or args.runs_dir / "plots")
     print(f"{len(paths)} files written to {paths[0].parent}")
+    return 0
+
+
+def cmd_report(args) -> int:
+    from toolkit.report_site import build_site, resolve_sources
+
+    reports, compares = resolve_sources(args.inputs, args.results, DEFAULT_RESULTS)
+    print(f"open {build_site(reports, compares, args.out).resolve()}")
     return 0
 
 
