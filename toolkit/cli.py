@@ -115,8 +115,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="folder of run folders (default: runs/<dataset>)")
     p.add_argument("--runs", type=_csv, metavar="a,b", help="only these run folders")
     p.add_argument("--sequences", type=_csv, metavar="a,b", help="only these sequences")
-    p.add_argument("--convention", default="pysot", choices=["pysot", "pytracking", "got10k"],
-                   help="metric convention (default: pysot, which UAV papers use)")
+    p.add_argument("--convention", default="pysot", choices=["pysot", "pytracking", "pytracking_wh", "got10k"],
+                   help="metric convention (default: pysot, which UAV papers use); pytracking: current "
+                        "pytracking, a ground-truth frame is valid when x, y, w and h are all > 0; "
+                        "pytracking_wh: the pytracking copy bundled with the SCT/UDAT code, valid when w, h > 0")
     p.add_argument("--out", type=Path, help="output folder (default: RUNS_DIR)")
     p.add_argument("--baseline", metavar="RUN", help="compare every run with this one (default: the tracker's identity run)")
     p.add_argument("--allow-length-mismatch", action="store_true",

@@ -1,4 +1,4 @@
-"""The three OPE conventions in use, as data plus the few rules the kernels do not cover.
+"""The OPE conventions in use, as data plus the few rules the kernels do not cover.
 
 - ``pysot`` (STVIR/pysot ``toolkit/``, and vision4robotics' UAV fork used by UAV papers): the
   default; reproduced bit for bit (``../shared/reference/README.md`` §3).
@@ -6,6 +6,10 @@
   overwritten with the ground truth, zero-size predictions repeat the previous box, NaN or
   negative-size predictions are rejected, all four GT values must be > 0, torch's float64 overlap
   thresholds, per-sequence curves stored in float32 (§5).
+- ``pytracking_wh``: the same, except that a ground-truth frame is valid when w and h are > 0 (x and
+  y not examined): the copy of pytracking bundled with the SCT/UDAT authors' code, which some night-
+  tracking papers were scored with (on UAVDark135-sized data it moves dimp50's AUC by 0.2 points on
+  14 of 135 sequences).
 - ``got10k`` (got-10k/toolkit ``ExperimentUAV123``): frame 0 overwritten, frames whose GT has a NaN
   dropped from numerator and denominator, ``eps`` added to the union, normalised error divided by
   max(1, GT size) after subtracting (§6).
@@ -40,6 +44,11 @@ class Convention:
     drop_nan_gt_frames: bool
     float32_curves: bool
 
+    @property
+    def pytracking_rules(self) -> bool:
+        """pytracking's handling of predictions (NaN refused, zero sizes repeat, zero padding)."""
+        return self.code in (kernels.PYTRACKING, kernels.PYTRACKING_WH)
+
     def prepare(self, gt: np.ndarray, result: np.ndarray, path, allow_length_mismatch: bool):
         """Align a result with its ground truth under this convention.
 
@@ -55,14 +64,14 @@ class Convention:
                 k = min(len(gt), len(result))
                 gt, result = gt[:k], result[:k]
             else:
-                fill = 0.0 if self.name == "pytracking" else np.nan
+                fill = 0.0 if self.pytracking_rules else np.nan
                 padded = np.full_like(gt, fill)
                 k = min(len(gt), len(result))
                 padded[:k] = result[:k]
                 result = padded
         result = np.array(result, dtype=np.float64, copy=True)
         gt = np.asarray(gt, dtype=np.float64)
-        if self.name == "pytracking":
+        if self.pytracking_rules:
             bad = np.isnan(result).any(axis=1) | (result[:, 2] < 0) | (result[:, 3] < 0)
             if bad.any():
                 row = int(np.flatnonzero(bad)[0]) + 1
@@ -87,7 +96,7 @@ class Convention:
 
     def summarise(self, success: np.ndarray, precision: np.ndarray, norm: np.ndarray) -> dict:
         """Overall numbers from (n_seq × k) curve matrices, rows in sorted sequence order."""
-        if self.name == "pytracking":
+        if self.pytracking_rules:
             success_mean = success.mean(axis=0, dtype=np.float32)
             auc = float(success_mean.mean(dtype=np.float32))
         elif self.name == "got10k":
@@ -109,6 +118,8 @@ class Convention:
 CONVENTIONS = {
     "pysot": Convention("pysot", kernels.PYSOT, np.arange(0, 1.05, 0.05), False, False, False),
     "pytracking": Convention("pytracking", kernels.PYTRACKING, _torch_overlap_thresholds(), True, False, True),
+    "pytracking_wh": Convention("pytracking_wh", kernels.PYTRACKING_WH, _torch_overlap_thresholds(), True, False,
+                                True),
     "got10k": Convention("got10k", kernels.GOT10K, np.linspace(0, 1, 21), True, True, False),
 }
 

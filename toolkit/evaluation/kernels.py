@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-PYSOT, PYTRACKING, GOT10K = 0, 1, 2
+PYSOT, PYTRACKING, GOT10K, PYTRACKING_WH = 0, 1, 2, 3
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -27,10 +27,18 @@ def _np_minimum(a, b):
 
 
 @njit(cache=True, inline="always", error_model="numpy")
+def _pytracking_valid(gx, gy, gw, gh, convention):
+    """Current pytracking: x, y, w and h all > 0; the copy bundled with the SCT/UDAT code: w, h > 0."""
+    if convention == PYTRACKING_WH:
+        return gw > 0 and gh > 0
+    return gx > 0 and gy > 0 and gw > 0 and gh > 0
+
+
+@njit(cache=True, inline="always", error_model="numpy")
 def _iou(gx, gy, gw, gh, tx, ty, tw, th, convention):
     """IoU of one frame; −1 where the convention calls the ground truth invalid (never a hit)."""
-    if convention == PYTRACKING:
-        if not (gx > 0 and gy > 0 and gw > 0 and gh > 0):
+    if convention == PYTRACKING or convention == PYTRACKING_WH:
+        if not _pytracking_valid(gx, gy, gw, gh, convention):
             return -1.0
     elif convention == PYSOT:
         if not (gw > 0 and gh > 0):
@@ -44,7 +52,7 @@ def _iou(gx, gy, gw, gh, tx, ty, tw, th, convention):
     union = gw * gh + tw * th - inter  # GT area plus tracker area, then the subtraction (pysot's order)
     if convention == GOT10K:
         return _np_minimum(_np_maximum(inter / (union + 2.220446049250313e-16), 0.0), 1.0)
-    if convention == PYTRACKING:
+    if convention == PYTRACKING or convention == PYTRACKING_WH:
         return inter / union  # not clamped to <= 1
     return _np_maximum(_np_minimum(1.0, inter / union), 0.0)
 
@@ -54,8 +62,8 @@ def _center_error(gx, gy, gw, gh, tx, ty, tw, th, convention, normalised):
     """Centre distance of one frame (pixels, or GT-size units); −1 where the GT is invalid (a hit)."""
     gcx, gcy = gx + (gw - 1.0) / 2.0, gy + (gh - 1.0) / 2.0
     tcx, tcy = tx + (tw - 1.0) / 2.0, ty + (th - 1.0) / 2.0
-    if convention == PYTRACKING:
-        if not (gx > 0 and gy > 0 and gw > 0 and gh > 0):
+    if convention == PYTRACKING or convention == PYTRACKING_WH:
+        if not _pytracking_valid(gx, gy, gw, gh, convention):
             return -1.0
         if normalised:  # divide before subtracting, no epsilon
             gcx, gcy, tcx, tcy = gcx / gw, gcy / gh, tcx / gw, tcy / gh

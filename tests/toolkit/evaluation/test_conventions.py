@@ -114,3 +114,27 @@ def test_kernel_equals_numpy_reference_on_random_boxes():
         assert np.array_equal(s, reference.success_curve(gt, tr))
         assert np.array_equal(p, reference.precision_curve(gt, tr))
         assert np.array_equal(n, reference.norm_precision_curve(gt, tr))
+
+
+@pytest.mark.parametrize("name, x_or_y_zero_is_valid", [("pytracking", False), ("pytracking_wh", True)])
+def test_pytracking_versions_differ_only_in_which_gt_frames_are_valid(name, x_or_y_zero_is_valid):
+    """Current pytracking needs x, y, w, h > 0; the copy bundled with SCT/UDAT needs w, h > 0 only.
+    Frame 0 is overwritten with the GT; frames 1-3 are predicted exactly, frame 4 is missed."""
+    conv = get_convention(name)
+    gt = [[5, 5, 10, 10], [0, 4, 10, 10], [3, -2, 10, 10], [7, 7, 10, 10], [8, 8, 0, 10]]
+    tr = [[50, 50, 9, 9], [0, 4, 10, 10], [3, -2, 10, 10], [7, 7, 10, 10], [8, 8, 10, 10]]
+    s, p, n = curves(conv, gt, tr)
+    # success at threshold 0: valid frames with IoU > 0 over all 5 frames; an invalid frame is a miss
+    hits = 4 if x_or_y_zero_is_valid else 2  # frames 0 and 3; frames 1 (x = 0) and 2 (y < 0) by version
+    assert s[0] == np.float32(hits / 5)
+    # precision at 0 px: an invalid GT frame is a hit (uav dataset type); frame 4 (w = 0) is invalid in both
+    assert p[0] == np.float32(5 / 5) and n[0] == np.float32(5 / 5)
+    assert s.dtype == np.float32  # both store per-sequence curves in float32
+
+
+def test_pytracking_wh_keeps_the_prediction_rules():
+    conv = get_convention("pytracking_wh")
+    with pytest.raises(ToolkitError, match="rejects NaN"):
+        curves(conv, [[1, 1, 5, 5], [1, 1, 5, 5]], [[1, 1, 5, 5], [np.nan, 1, 5, 5]])
+    s, _, _ = curves(conv, [[1, 1, 5, 5], [1, 1, 5, 5]], [[1, 1, 5, 5], [1, 1, 0, 5]])  # zero size repeats
+    assert s[19] == 1.0
