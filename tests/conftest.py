@@ -25,6 +25,20 @@ def shared_path(*parts: str) -> Path:
     return path
 
 
+def require_module(name: str, extra: str):
+    """Import an optional extra's module, or skip the calling test module with the reason; with
+    ``REQUIRE_EXTRAS=1`` (CI, where the Makefile installs every extra) a missing one fails instead."""
+    import importlib
+
+    try:
+        return importlib.import_module(name)
+    except ImportError as exc:
+        message = f"{name} is not installed ({type(exc).__name__}); it comes with pip install -e \".[{extra}]\""
+        if os.environ.get("REQUIRE_EXTRAS") == "1":
+            pytest.fail(message + " (REQUIRE_EXTRAS=1)", pytrace=False)
+        pytest.skip(message, allow_module_level=True)
+
+
 @pytest.fixture
 def uav123_mini() -> Path:
     return shared_path("data", "uav123_mini")

@@ -15,12 +15,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-import ray
 
-from tests.conftest import REPO, assert_killed_run_resumes, shared_path
+from tests.conftest import REPO, assert_killed_run_resumes, require_module, shared_path
+
+ray = require_module("ray", "ray")
 from toolkit.cli import main
 from toolkit.io import read_boxes
-from toolkit.ray_executor import RayExecutor, ShippedFiles, init_ray
+from toolkit.ray_executor import RayExecutor, ShippedFiles, init_ray, node_weights_dir
 from toolkit.registry import TRACKERS, create_dataset
 from toolkit.runner import JobsFailed, RunSpec, run
 from trackers.opencv import KCFTracker
@@ -75,7 +76,7 @@ def test_ray_equals_local_on_synthdark_with_shipped_default_weights(ray_address,
     from enhancers.darklighter import DarkLighter
 
     shipped = ShippedFiles.pack(DarkLighter.default_weights())
-    copy = Path(tempfile.gettempdir()) / "toolkit-ray" / "weights" / shipped.digest / shipped.name
+    copy = node_weights_dir() / shipped.digest / shipped.name
     assert copy.read_bytes() == Path(DarkLighter.default_weights()).read_bytes()
 
 
