@@ -168,6 +168,17 @@ class SameSize:
         return image
 
 
+def read_ground_truth(path: Path) -> np.ndarray:
+    """A sequence's N×4 ground truth; an empty file is an error of its own (it would otherwise be
+    reported as a length mismatch of each result file)."""
+    from toolkit.io import read_boxes
+
+    boxes = read_boxes(path)
+    if not len(boxes):
+        raise ToolkitError("empty ground-truth file", path)
+    return boxes
+
+
 def require_root(root: str | os.PathLike | None, dataset: str) -> Path:
     if root is None:
         raise ToolkitError(f"dataset {dataset} needs --root DIR")

@@ -13,7 +13,6 @@ run resumes where it stopped.
 
 from __future__ import annotations
 
-import json
 import zlib
 from dataclasses import replace
 from pathlib import Path
@@ -25,7 +24,7 @@ from datasets.base import Dataset, Sequence
 from datasets.camera import NightCamera
 from toolkit.cache import build_once
 from toolkit.errors import ToolkitError
-from toolkit.io import atomic_write_text, format_boxes
+from toolkit.io import atomic_write_json, atomic_write_text, format_boxes
 
 DEFAULT_EXPOSURE = (7.0, 13.0)  # UAVDark135 person11: 7.0-12.3 per frame
 
@@ -93,8 +92,8 @@ def darken_dataset(dataset: Dataset, out: Path, seed: int = 0, exposure=DEFAULT_
         flags = {**derived_attributes(seq.ground_truth), **seq.attributes}
         flags["IV"] = bool(flags.get("IV", False) or iv)
         attributes[seq.name] = flags
-    atomic_write_text(out / "attributes.json", json.dumps(attributes, indent=1, sort_keys=True))
-    atomic_write_text(out / "darken.json", json.dumps(
-        {"source": {"name": dataset.name, "root": str(dataset.root)}, "seed": seed, "exposure": list(exposure),
-         "iv": iv, "camera": camera.as_dict(), "sequences": done}, indent=1))
+    atomic_write_json(out / "attributes.json", attributes, indent=1, sort_keys=True)
+    atomic_write_json(out / "darken.json",
+                      {"source": {"name": dataset.name, "root": str(dataset.root)}, "seed": seed,
+                       "exposure": list(exposure), "iv": iv, "camera": camera.as_dict(), "sequences": done}, indent=1)
     return out

@@ -10,9 +10,8 @@ from __future__ import annotations
 from pathlib import Path
 
 from datasets.attributes import find_attributes
-from datasets.base import Dataset, Sequence, require_root
+from datasets.base import Dataset, Sequence, read_ground_truth, require_root
 from toolkit.errors import ToolkitError
-from toolkit.io import read_boxes
 from toolkit.registry import register_dataset
 
 BOX_FILES = ("groundtruth_rect.txt", "groundtruth.txt", "gt.txt")
@@ -35,5 +34,5 @@ def load_folder(root: str | Path | None = None) -> Dataset:
     root = require_root(root, "folder").resolve()
     frames = root / "img" if (root / "img").is_dir() else root
     attributes = find_attributes(root, [root.name])
-    return Dataset("folder", root, [Sequence(root.name, read_boxes(find_box_file(root)), frame_dir=frames,
+    return Dataset("folder", root, [Sequence(root.name, read_ground_truth(find_box_file(root)), frame_dir=frames,
                                              attributes=attributes.get(root.name, {}))])

@@ -12,9 +12,8 @@ import re
 from pathlib import Path
 
 from datasets.attributes import find_attributes
-from datasets.base import Dataset, Sequence, require_root
+from datasets.base import Dataset, Sequence, read_ground_truth, require_root
 from toolkit.errors import ToolkitError
-from toolkit.io import read_boxes
 from toolkit.registry import register_dataset
 
 #: OTB-2015 sequences whose annotation starts later than the first image (first frame, 1-based).
@@ -38,7 +37,7 @@ def load_sequence_folders(name: str, root, first_frames: dict[str, int]) -> Data
         raise ToolkitError(f"no <seq>/groundtruth_rect.txt: not a {name} root", root)
     attributes = find_attributes(root, [s[0] for s in sequences], name)
     return Dataset(name, root, [
-        Sequence(seq, read_boxes(gt_file), frame_dir=folder / "img" if (folder / "img").is_dir() else folder,
+        Sequence(seq, read_ground_truth(gt_file), frame_dir=folder / "img" if (folder / "img").is_dir() else folder,
                  attributes=attributes.get(seq, {}), first_frame=first_frames.get(folder.name))
         for seq, gt_file, folder in sequences])
 

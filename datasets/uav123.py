@@ -16,9 +16,8 @@ from __future__ import annotations
 from pathlib import Path
 
 from datasets.attributes import find_attributes
-from datasets.base import Dataset, Sequence, require_root
+from datasets.base import Dataset, Sequence, read_ground_truth, require_root
 from toolkit.errors import ToolkitError
-from toolkit.io import read_boxes
 from toolkit.registry import register_dataset
 
 #: First frame (1-based, 30 fps) of each part of a split folder, from UAV123's configuration.
@@ -62,7 +61,7 @@ def load_uav123(name: str, root, fps: int) -> Dataset:
     sequences = []
     for gt_file in gt_files:
         folder, start = splits.get(gt_file.stem, (gt_file.stem, None))
-        sequences.append(Sequence(gt_file.stem, read_boxes(gt_file), frame_dir=frames_root / folder,
+        sequences.append(Sequence(gt_file.stem, read_ground_truth(gt_file), frame_dir=frames_root / folder,
                                   first_frame=start, attributes=attributes.get(gt_file.stem, {})))
     return Dataset(name, root, sequences)
 

@@ -9,9 +9,8 @@ from __future__ import annotations
 from pathlib import Path
 
 from datasets.attributes import find_attributes
-from datasets.base import Dataset, Sequence, require_root
+from datasets.base import Dataset, Sequence, read_ground_truth, require_root
 from toolkit.errors import ToolkitError
-from toolkit.io import read_boxes
 from toolkit.registry import register_dataset
 
 
@@ -23,8 +22,16 @@ def load_data_seq_layout(name: str, root: str | Path | None) -> Dataset:
     gt_files = sorted(anno.glob("*.txt"))
     if not gt_files:
         raise ToolkitError("no ground-truth files (anno/*.txt)", anno)
+    frames = root / "data_seq"
+    if frames.is_dir():  # a sequence without its annotation file must not silently drop out of a benchmark
+        annotated = {f.stem for f in gt_files}
+        orphans = sorted(p.name for p in frames.iterdir() if p.is_dir() and not p.name.startswith(".")
+                         and p.name not in annotated)
+        if orphans:
+            more = f" and {len(orphans) - 1} more" if len(orphans) > 1 else ""
+            raise ToolkitError(f"sequence {orphans[0]}{more} has frames in data_seq/ but no anno/{orphans[0]}.txt", anno)
     attributes = find_attributes(root, [f.stem for f in gt_files], name)
-    sequences = [Sequence(f.stem, read_boxes(f), frame_dir=root / "data_seq" / f.stem,
+    sequences = [Sequence(f.stem, read_ground_truth(f), frame_dir=root / "data_seq" / f.stem,
                           attributes=attributes.get(f.stem, {})) for f in gt_files]
     return Dataset(name, root, sequences)
 

@@ -9,9 +9,8 @@ from __future__ import annotations
 from pathlib import Path
 
 from datasets.attributes import find_attributes
-from datasets.base import Dataset, Sequence, require_root
+from datasets.base import Dataset, Sequence, read_ground_truth, require_root
 from toolkit.errors import ToolkitError
-from toolkit.io import read_boxes
 from toolkit.registry import register_dataset
 
 SUFFIX = "_gt.txt"
@@ -28,5 +27,5 @@ def load_uavdt(root: str | Path | None = None) -> Dataset:
     names = [f.name[: -len(SUFFIX)] for f in gt_files]
     frames_root = root / "data_seq" if (root / "data_seq").is_dir() else root
     attributes = find_attributes(root, names, "uavdt")
-    return Dataset("uavdt", root, [Sequence(n, read_boxes(f), frame_dir=frames_root / n, attributes=attributes.get(n, {}))
+    return Dataset("uavdt", root, [Sequence(n, read_ground_truth(f), frame_dir=frames_root / n, attributes=attributes.get(n, {}))
                                    for n, f in zip(names, gt_files)])

@@ -47,7 +47,8 @@ def read_state_dict(path: str | os.PathLike) -> dict:
 def load_failure(exc: Exception, what: str) -> str:
     """One line saying why ``torch.load(weights_only=True)`` refused a file, without echoing its bytes
     (torch's own messages run over many lines and may quote the file's content)."""
-    if "Weights only load failed" in str(exc):
+    text = str(exc)
+    if "Weights only load failed" in text and "GLOBAL" in text:
         return (f"not loaded: the file holds pickled objects besides tensors, which weights-only loading never "
                 f"runs; save {what} as a plain state dict of tensors")
     if isinstance(exc, IsADirectoryError):

@@ -181,7 +181,10 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("enhance", formatter_class=_formatter, help="enhance images with any registered enhancer",
                        description="Enhance image files (or every image in the given folders) and write each "
-                                   "as a lossless PNG of the same size, OUT/<input stem>.png.")
+                                   "as a lossless PNG of the same size, OUT/<input stem>.png. Memory: lime "
+                                   "refuses images over 16 M pixels (its solver needs ≈ 190 bytes per pixel); "
+                                   "darklighter and zerodce at full resolution need ≈ 0.7-0.9 KB per pixel (measured "
+                                   "peak: 1.9 and 2.3 GB for a 1920×1080 frame).")
     p.add_argument("inputs", nargs="+", type=Path, metavar="INPUT", help="image files or folders")
     p.add_argument("--enhancer", required=True, help="enhancer name, see `toolkit list enhancers`")
     p.add_argument("--weights", type=Path, help="enhancer weights file")
@@ -566,7 +569,7 @@ def cmd_eval(args) -> int:
     dataset = load_dataset(args.dataset, args.root, args.dataset_seed).select(args.sequences)
     runs_dir = args.results or DEFAULT_RESULTS / dataset.name
     report = evaluate(dataset, runs_dir, runs=args.runs, convention=args.convention, baseline=args.baseline,
-                      allow_length_mismatch=args.allow_length_mismatch)
+                      allow_length_mismatch=args.allow_length_mismatch, whole_dataset=not args.sequences)
     if args.day_report:
         from toolkit.evaluation.report import add_gap_recovered
 
@@ -698,6 +701,12 @@ def cmd_enhance(args) -> int:
     clash = sorted({s for s in stems if stems.count(s) > 1})
     if clash:
         raise ToolkitError(f"several inputs would write {clash[0]}.png; enhance them into separate folders")
+    out = args.out.resolve()
+    folders = {item.resolve() for item in args.inputs if item.is_dir()}
+    overwritten = sorted(str(f) for f in files if (out / f"{f.stem}.png") == f.resolve())
+    if out in folders or overwritten:
+        where = overwritten[0] if overwritten else str(out)
+        raise ToolkitError("--out would write over the inputs; choose another output folder", where)
     enhancer = create_enhancer(args.enhancer, **_enhancer_params(args.enhancer, args.weights, args.backend,
                                                                  "--backend"),
                                **_map_size_param(args.enhancer, 0 if args.map_size is None else args.map_size,

@@ -1,8 +1,9 @@
 """File I/O shared by the runner and the evaluation: atomic writes and box-file parsing.
 
 Box files hold one ``x,y,w,h`` row per frame. They are read leniently — comma, tab or whitespace
-separated, blank lines ignored, ``nan`` allowed — and strictly: any other token, or a row with
-other than four values, is a ToolkitError naming the file and line. Every write goes to a
+separated, blank lines ignored, LF, CRLF or CR line ends, ``nan`` allowed — and strictly: any other
+token (``inf``, an empty field, digits of other scripts), or a row with other than four values, is a
+ToolkitError naming the file and line, which never quotes the file's content. Every write goes to a
 temporary file in the target folder and is renamed over the target, so a crash never leaves a
 half-written file behind.
 """
@@ -10,17 +11,24 @@ half-written file behind.
 from __future__ import annotations
 
 import io
+import json
+import math
 import os
+import re
 import tempfile
 import warnings
 from pathlib import Path
-from typing import Iterable
+from typing import Any, Iterable
 
 import numpy as np
 
 from toolkit.errors import ToolkitError
 
 _SEPARATORS = str.maketrans({",": " ", "\t": " ", ";": " "})
+# an empty comma- or semicolon-separated field: "562,,126,20,23" must not read as four values
+_EMPTY_FIELD = re.compile(r"(?m)^[ \t]*[,;]|[,;][ \t]*[,;]")
+# what numpy's reader takes, in ASCII only (Python's float() also takes other scripts' digits)
+_NUMBER = re.compile(r"[+-]?(?:(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?|nan|inf|infinity)", re.ASCII | re.IGNORECASE)
 # mkstemp creates files readable by their owner only; written files get the mode open() would give
 # (0o666 less the umask), read once here because reading it means setting it
 _UMASK = os.umask(0o022)
@@ -51,6 +59,27 @@ def atomic_write_text(path: str | os.PathLike, text: str) -> None:
     atomic_write_bytes(path, text.encode("utf-8"))
 
 
+def strict_json(obj: Any, **kwargs: Any) -> str:
+    """``json.dumps`` that always writes valid JSON: NaN and ±inf become ``null`` (Python's default
+    writes bare ``NaN`` tokens, which other JSON readers reject)."""
+    return json.dumps(_finite(obj), allow_nan=False, **kwargs)
+
+
+def _finite(obj: Any) -> Any:
+    if isinstance(obj, float):
+        return obj if math.isfinite(obj) else None
+    if isinstance(obj, dict):
+        return {k: _finite(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_finite(v) for v in obj]
+    return obj
+
+
+def atomic_write_json(path: str | os.PathLike, obj: Any, **kwargs: Any) -> None:
+    """Write ``obj`` as strict JSON (see :func:`strict_json`) atomically, with a final newline."""
+    atomic_write_text(path, strict_json(obj, **kwargs) + "\n")
+
+
 def format_boxes(boxes: Iterable[Iterable[float]]) -> str:
     """pysot's result format: ``str()`` of each value, comma separated, one row per line."""
     return "".join(",".join(repr(float(v)) for v in row) + "\n" for row in boxes)
@@ -69,16 +98,19 @@ def read_boxes(path: str | os.PathLike, columns: int = 4) -> np.ndarray:
         text = raw.decode("utf-8-sig")
     except UnicodeDecodeError:
         raise ToolkitError("not a text file (not UTF-8)", path) from None
+    text = text.replace("\r\n", "\n").replace("\r", "\n")  # CR-only files (old Mac tools) count lines too
     normalised = text.translate(_SEPARATORS)
     if not normalised.strip():
         return np.zeros((0, columns), dtype=np.float64)
+    if _EMPTY_FIELD.search(text) or not normalised.isascii():
+        _raise_first_bad_line(path, text, columns)
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             # numpy's C reader: fast, and it skips blank lines; on any failure the slow path below
             # finds the exact line for the message.
             values = np.loadtxt(io.StringIO(normalised), dtype=np.float64, ndmin=2, comments=None)
-        if values.shape[1] == columns:
+        if values.shape[1] == columns and not np.isinf(values).any():
             return values
     except ValueError:
         pass
@@ -87,15 +119,40 @@ def read_boxes(path: str | os.PathLike, columns: int = 4) -> np.ndarray:
 
 
 def _raise_first_bad_line(path: Path, text: str, columns: int) -> None:
+    # the messages describe the problem without quoting the file: it may not be text meant to be shown
     for lineno, line in enumerate(text.splitlines(), start=1):
+        if _EMPTY_FIELD.search(line):
+            raise ToolkitError("empty field (two separators in a row, or one at the start of the line)", path, lineno)
         tokens = line.translate(_SEPARATORS).split()
         if not tokens:
             continue
         if len(tokens) != columns:
-            raise ToolkitError(f"expected {columns} values, found {len(tokens)}: {line.strip()!r}", path, lineno)
-        for token in tokens:
-            try:
-                float(token)
-            except ValueError:
-                raise ToolkitError(f"not a number: {token!r}", path, lineno) from None
+            raise ToolkitError(f"expected {columns} values, found {len(tokens)}", path, lineno)
+        for position, token in enumerate(tokens, start=1):
+            if not _NUMBER.fullmatch(token):
+                raise ToolkitError(f"value {position} is not a number (ASCII digits, '.', 'e', or nan)", path, lineno)
+            if math.isinf(float(token)):
+                raise ToolkitError(f"value {position} is infinite (use nan for a frame without a box)", path, lineno)
     raise ToolkitError("could not be parsed as a box file", path)
+
+
+def safe_component(name: object, what: str) -> str:
+    """``name`` if it can be one file or folder name inside a folder the user chose, else a one-line
+    ToolkitError naming it. Names that reach paths come from files (sequence and attribute names),
+    plug-ins and the command line; one holding a separator, ``..`` or an absolute path would make a
+    write land outside the output folder."""
+    problem = None
+    if not isinstance(name, str) or not name:
+        problem = "it is empty" if name == "" else "it is not a string"
+    elif name in (".", ".."):
+        problem = f"{name!r} names a folder, not an entry in it"
+    elif "/" in name or "\\" in name or os.sep in name or (os.altsep and os.altsep in name):
+        problem = "it holds a path separator"
+    elif any(ord(c) < 32 or ord(c) == 127 for c in name):
+        problem = "it holds a control character"
+    elif len(name.encode("utf-8", "surrogateescape")) > 200:  # room for suffixes within NAME_MAX (255)
+        problem = "it is longer than 200 bytes"
+    if problem:
+        shown = repr(name) if len(repr(name)) <= 80 else repr(name)[:76] + "...'"
+        raise ToolkitError(f"{what} name {shown} cannot be a file or folder name: {problem}")
+    return name

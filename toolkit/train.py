@@ -26,7 +26,6 @@ from __future__ import annotations
 
 import hashlib
 import io
-import json
 import math
 import os
 import platform
@@ -44,7 +43,7 @@ from torch import nn
 
 from datasets.base import IMAGE_EXTENSIONS, read_image
 from toolkit.errors import ToolkitError
-from toolkit.io import atomic_write_bytes, atomic_write_text
+from toolkit.io import atomic_write_bytes, atomic_write_json, atomic_write_text
 
 #: the authors' settings (DarkLighter ``lowlight_train.py``; Zero-DCE's uses batch 8): used on CUDA
 AUTHORS_DEFAULTS = {"batch": 32, "crop": 256}
@@ -481,5 +480,5 @@ def train(config: TrainConfig, resume: bool = False, progress: bool = True) -> d
         "semantic_features": loss_fn.describe().get("semantic_features", {"features": None}),
         "software": {"torch": torch.__version__, "python": platform.python_version()},
     }
-    atomic_write_text(card_path(config.out), json.dumps(card, indent=2) + "\n")
+    atomic_write_json(card_path(config.out), card, indent=2)
     return card

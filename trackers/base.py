@@ -38,3 +38,24 @@ class Tracker:
 
     def set_enhancer(self, enhancer: Optional[object]) -> None:
         self.enhancer = enhancer
+
+
+def check_init_box(box: Sequence[float], frame_shape: Sequence[int]) -> Box:
+    """The initial box as floats, or a one-line error: it must be finite with w, h > 0, overlap the
+    frame, and be at most twice the frame's size (trackers crop around it: a 1e12-px box exhausts
+    memory inside OpenCV, and a box off the frame trips OpenCV's assertions or tracks nothing)."""
+    from toolkit.errors import ToolkitError
+
+    try:
+        x, y, w, h = (float(v) for v in box)
+    except (TypeError, ValueError):
+        raise ToolkitError(f"initial box must be 4 numbers x,y,w,h, got {box!r}") from None
+    height, width = frame_shape[:2]
+    shown = f"{x:g},{y:g},{w:g},{h:g}"
+    if not (np.isfinite([x, y, w, h]).all() and w > 0 and h > 0):
+        raise ToolkitError(f"initial box {shown} needs finite values and w, h > 0")
+    if x >= width or y >= height or x + w <= 0 or y + h <= 0:
+        raise ToolkitError(f"initial box {shown} lies outside the {width}×{height} frame")
+    if w > 2 * width or h > 2 * height:
+        raise ToolkitError(f"initial box {shown} is more than twice the size of the {width}×{height} frame")
+    return x, y, w, h

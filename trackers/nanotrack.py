@@ -67,6 +67,14 @@ def find_models(weights: Optional[str] = None) -> Optional[Path]:
     return None
 
 
+def check_model_io(session, inputs: set, outputs: int, path: Path, role: str) -> None:
+    """A one-line error when a file is not the expected network (e.g. backbone and head swapped)."""
+    found = {v.name for v in session.get_inputs()}
+    if found != inputs or len(session.get_outputs()) != outputs:
+        raise ToolkitError(f"nanotrack: this is not the NanoTrack v2 {role} (inputs {', '.join(sorted(found))}; "
+                           f"expected {', '.join(sorted(inputs))}): are the two files swapped?", path)
+
+
 def generate_points(stride: int = STRIDE, size: int = SCORE_SIZE) -> np.ndarray:
     """(size², 2) float32 (x, y) of each score cell relative to the crop centre, index 16·row + col."""
     grid = -(size // 2) * stride + stride * np.arange(size)
@@ -111,7 +119,10 @@ class NanoTrack(SiameseTracker):
                                                           providers=providers)
             self.head = ort.InferenceSession(str(folder / HEAD), options, providers=providers)
         except Exception as exc:  # a corrupt or foreign file: one line, not an ORT traceback
-            raise ToolkitError(f"nanotrack: cannot load the ONNX models: {type(exc).__name__}: {exc}", folder) from None
+            reason = (str(exc).strip().splitlines() or [""])[0][:200]
+            raise ToolkitError(f"nanotrack: cannot load the ONNX models: {type(exc).__name__}: {reason}", folder) from None
+        check_model_io(self.backbone, {"input"}, 1, folder / BACKBONE, "backbone")
+        check_model_io(self.head, {"input1", "input2"}, 2, folder / HEAD, "head")
         self.points = generate_points()
         self.zf: Optional[np.ndarray] = None
         self.last_outputs: dict = {}

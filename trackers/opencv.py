@@ -37,16 +37,29 @@ class OpenCVTracker(Tracker):
             raise ToolkitError(f"{self.name}: cannot initialise on box {box!r} (needs finite w, h > 0)")
         self._impl = self._create()
         rect = (x, y, w, h) if self.legacy else tuple(int(round(v)) for v in (x, y, w, h))
-        self._impl.init(frame, rect)
+        try:
+            self._impl.init(frame, rect)
+        except cv2.error as exc:  # OpenCV asserts on boxes it cannot crop (e.g. partly outside the frame)
+            raise ToolkitError(f"{self.name}: OpenCV cannot initialise on box {x:g},{y:g},{w:g},{h:g} in a "
+                               f"{frame.shape[1]}×{frame.shape[0]} frame ({_first_line(exc)})") from None
         self._last = (x, y, w, h)
 
     def track(self, frame: np.ndarray) -> Box:
         if self._impl is None:
             raise ToolkitError(f"{self.name}: track() called before init()")
-        ok, rect = self._impl.update(frame)
+        try:
+            ok, rect = self._impl.update(frame)
+        except cv2.error as exc:
+            raise ToolkitError(f"{self.name}: OpenCV failed to track from box {self._last} ({_first_line(exc)})") from None
         if ok:
             self._last = tuple(float(v) for v in rect)
         return self._last
+
+
+def _first_line(exc: Exception) -> str:
+    """OpenCV's message without its source path: '(-215:Assertion failed) 0 <= roi.x ...'."""
+    text = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+    return text.split(" error: ", 1)[-1][:160]
 
 
 def _opencv_tracker(name: str, doc: str, create: Callable[[], object], legacy: bool = False):

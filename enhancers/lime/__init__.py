@@ -32,6 +32,9 @@ from toolkit.errors import ToolkitError
 from toolkit.registry import register_enhancer
 
 
+MAX_PIXELS = 16_000_000
+
+
 def _bm3d_available() -> bool:
     try:
         cv2.xphoto.bm3dDenoising(np.zeros((8, 8), np.uint8))
@@ -76,13 +79,17 @@ class LIME(Enhancer):
         denoise: apply the BM3D-style recomposition (False).
         denoise_strength: filter strength h on 8-bit Y (10; ours, for the non-local-means stand-in
             and BM3D alike).
+        max_pixels: larger images are refused with a one-line error (16 M, e.g. 4000×4000; 4K UHD
+            is 8.3 M): the solver's hierarchy needs ≈ 190 bytes per pixel (measured: 0.74 GB at 2000²),
+            so an 8000×8000 frame would take ≈ 12 GB. None: no limit.
     """
 
     learned = False
 
     def __init__(self, alpha: float = 0.15, strategy: int = 3, sigma: float = 2.0, eps: float = 1e-3,
                  gamma: float = 0.8, floor: float = 1e-3, solver: str = "multigrid",
-                 denoise: bool = False, denoise_strength: float = 10.0, device: str = "cpu"):
+                 denoise: bool = False, denoise_strength: float = 10.0, max_pixels: int | None = MAX_PIXELS,
+                 device: str = "cpu"):
         super().__init__(device)
         if strategy not in STRATEGIES:
             raise ToolkitError(f"lime: strategy must be one of {STRATEGIES}, got {strategy!r}")
@@ -93,12 +100,17 @@ class LIME(Enhancer):
         self.alpha, self.strategy, self.sigma, self.eps = float(alpha), int(strategy), float(sigma), float(eps)
         self.gamma, self.floor, self.solver = float(gamma), float(floor), solver
         self.denoise, self.denoise_strength = bool(denoise), float(denoise_strength)
+        self.max_pixels = max_pixels
         self.denoiser = None
         if self.denoise:
             self.denoiser = "bm3d" if _bm3d_available() else "fastNlMeansDenoising"
 
     def illumination(self, bgr: np.ndarray) -> np.ndarray:
         """The refined illumination T (before floor and gamma), float64 H×W."""
+        height, width = bgr.shape[:2]
+        if self.max_pixels and height * width > self.max_pixels:
+            raise ToolkitError(f"lime: a {width}×{height} image is over its limit of {self.max_pixels / 1e6:g} M "
+                               f"pixels (the solver needs ≈ 190 bytes per pixel); downscale it, or use roi mode")
         t_hat = _max_rgb(np.ascontiguousarray(bgr))
         return refine_illumination(t_hat, self.alpha, self.strategy, self.eps, self.sigma, self.solver)
 

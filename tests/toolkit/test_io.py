@@ -19,7 +19,12 @@ def test_separators_blank_lines_and_nan(tmp_path):
 
 @pytest.mark.parametrize("content, line, what", [
     ("1,2,3,4\n5,6,7\n", 2, "expected 4 values, found 3"),
-    ("1,2,3,4\n\n5,6,x,8\n", 3, "not a number: 'x'"),
+    ("1,2,3,4\n\n5,6,x,8\n", 3, "value 3 is not a number"),
+    ("1,2,3,4\ninf,2,3,4\n", 2, "value 1 is infinite"),
+    ("1,2,3,4\n562,,126,20,23\n", 2, "empty field"),  # read as four values before
+    ("1,2,3,4\r5,6,7\r", 2, "expected 4 values, found 3"),  # CR-only line ends
+    ("1,2,3,4\n\u0661,2,3,4\n", 2, "value 1 is not a number"),  # Arabic-Indic digit: float() takes it
+    ("1,2,3,4\n" + "9" * 300 + ",secret\n", 2, "expected 4 values, found 2"),
 ])
 def test_bad_rows_name_file_and_line(tmp_path, content, line, what):
     path = tmp_path / "bad.txt"
@@ -27,6 +32,13 @@ def test_bad_rows_name_file_and_line(tmp_path, content, line, what):
     with pytest.raises(ToolkitError) as info:
         read_boxes(path)
     assert str(info.value).startswith(f"{path}:{line}: ") and what in str(info.value)
+    assert "\n" not in str(info.value) and "secret" not in str(info.value) and "999" not in str(info.value)
+
+
+def test_cr_only_line_ends_and_a_trailing_separator_read(tmp_path):
+    path = tmp_path / "cr.txt"
+    path.write_bytes(b"1,2,3,4\r5,6,7,8,\r")
+    assert read_boxes(path).tolist() == [[1, 2, 3, 4], [5, 6, 7, 8]]
 
 
 def test_missing_file(tmp_path):

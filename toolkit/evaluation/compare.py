@@ -242,14 +242,12 @@ def to_markdown(result: dict) -> str:
 def write_comparison(result: dict, out: Path) -> list[Path]:
     """``compare.json``, ``compare.md``, ``compare.csv`` and the forest plot ``compare.png``/``.pdf``
     under ``out``, each written atomically."""
-    import json
-
-    from toolkit.io import atomic_write_text
+    from toolkit.io import atomic_write_json, atomic_write_text
     from toolkit.plots import comparison_chart
 
     out = Path(out)
     paths = [out / "compare.json", out / "compare.md", out / "compare.csv"]
-    atomic_write_text(paths[0], json.dumps(result, indent=1) + "\n")
+    atomic_write_json(paths[0], result, indent=1)
     atomic_write_text(paths[1], to_markdown(result))
     atomic_write_text(paths[2], comparison_table(result).to_csv(index=False, float_format="%.6f"))
     return paths + comparison_chart(result, out / "compare")

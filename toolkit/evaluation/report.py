@@ -69,7 +69,11 @@ def _timings(folder: Path, sequences: list[str]) -> dict:
 
 
 def evaluate(dataset: Dataset, runs_dir: Path, runs: Optional[list[str]] = None, convention: str = "pysot",
-             baseline: Optional[str] = None, allow_length_mismatch: bool = False) -> dict:
+             baseline: Optional[str] = None, allow_length_mismatch: bool = False,
+             whole_dataset: bool = False) -> dict:
+    """Score every run folder of ``runs_dir`` on ``dataset``. ``whole_dataset``: the dataset was not cut
+    down to some sequences, so a result for a sequence it lacks (its annotation file is missing) is an
+    error rather than silently left out."""
     conv = get_convention(convention)
     runs_dir = Path(runs_dir)
     run_names = discover_runs(runs_dir, runs)
@@ -91,12 +95,23 @@ def evaluate(dataset: Dataset, runs_dir: Path, runs: Optional[list[str]] = None,
     for run in run_names:
         folder = runs_dir / run
         curves, per_sequence, adjustments = {}, {}, {}
+        if whole_dataset:
+            known = set(names)
+            unknown = sorted(p.stem for p in folder.glob("*.txt")
+                             if p.stem not in known and not (p.stem.endswith("_time") and p.stem[:-5] in known))
+            if unknown:
+                more = f" (and {len(unknown) - 1} more)" if len(unknown) > 1 else ""
+                raise ToolkitError(f"run {run} has a result for sequence {unknown[0]}{more}, which dataset "
+                                   f"{dataset.name} does not have: is its annotation file missing?", dataset.root)
         for seq in sequences:
             path = folder / f"{seq.name}.txt"
             if not path.exists():
                 raise ToolkitError(f"run {run} has no result for sequence {seq.name}", path)
             gt, result, denominator, note = conv.prepare(seq.ground_truth, read_boxes(path), path,
                                                          allow_length_mismatch)
+            if not denominator:
+                raise ToolkitError(f"sequence {seq.name} has no ground-truth frame the {conv.name} convention can "
+                                   "score (every row has a NaN); remove it or use another convention", dataset.root)
             if note:
                 adjustments[seq.name] = note
             s, p, n = conv.curves(gt, result, denominator)
@@ -125,10 +140,10 @@ def evaluate(dataset: Dataset, runs_dir: Path, runs: Optional[list[str]] = None,
 
 def save_report(report: dict, out: Path) -> Path:
     """Write ``out/report.json`` atomically; return its path."""
-    from toolkit.io import atomic_write_text
+    from toolkit.io import atomic_write_json
 
     path = Path(out) / "report.json"
-    atomic_write_text(path, json.dumps(report, indent=1) + "\n")
+    atomic_write_json(path, report, indent=1)
     return path
 
 

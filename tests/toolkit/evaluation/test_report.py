@@ -113,7 +113,7 @@ def test_malformed_result_is_one_line_error(small, capsys):
     (runs / "csrt_identity" / "s1.txt").write_text("1,2,3,4\n5,6,seven,8\n")
     code = main(["eval", "--dataset", "uavdark135", "--root", str(root), "--results", str(runs)])
     err = capsys.readouterr().err
-    assert code == 2 and "s1.txt:2: not a number: 'seven'" in err and err.count("\n") == 1
+    assert code == 2 and "s1.txt:2: value 3 is not a number" in err and "seven" not in err and err.count("\n") == 1
 
 
 def test_tables_and_plots_written(small, tmp_path):
