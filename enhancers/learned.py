@@ -163,9 +163,14 @@ def apply_upsampled_maps(steps, bgr: np.ndarray, maps: tuple, out: np.ndarray) -
 
 
 def find_weights(env_var: str, ours: Path, authors: Path) -> Optional[str]:
-    """``$env_var``, else our committed weights, else the authors' checkpoint in ../shared."""
-    candidates = [Path(os.environ[env_var])] if os.environ.get(env_var) else []
-    for path in candidates + [ours, authors]:
+    """``$env_var``, else our committed weights, else the authors' checkpoint in ../shared. A variable
+    naming no file is an error: falling back silently would run other weights than the user chose."""
+    if os.environ.get(env_var):
+        chosen = Path(os.environ[env_var]).expanduser()
+        if not chosen.is_file():
+            raise ToolkitError(f"${env_var} names no weights file", chosen)
+        return str(chosen)
+    for path in [ours, authors]:
         if path.is_file():
             return str(path)
     return None
@@ -218,7 +223,10 @@ class LearnedEnhancer(Enhancer):
 
     @classmethod
     def availability(cls) -> tuple[bool, str]:
-        return (True, "") if cls.default_weights() else (False, "no weights found (--enhancer-weights)")
+        try:
+            return (True, "") if cls.default_weights() else (False, "no weights found (--enhancer-weights)")
+        except ToolkitError as exc:
+            return False, str(exc)
 
     def maps(self, x: torch.Tensor) -> tuple:
         """The model's maps for ``x``: onnxruntime's, else the fast path's when there is one."""

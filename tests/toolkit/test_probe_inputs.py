@@ -169,6 +169,13 @@ CASES = [
     ("nanotrack: backbone and head swapped", lambda t: swapped_nanotrack(t),
      ["run", "--tracker", "nanotrack", "--weights", "{models}", "--dataset", "rendered", "--results", "{tmp}/r",
       "--no-progress"], 2, "not the NanoTrack v2 backbone (inputs input1, input2; expected input): are the two files"),
+    ("weights: $TOOLKIT_DARKLIGHTER_WEIGHTS names no file (it fell back to other weights)",
+     lambda t: {"env": ("TOOLKIT_DARKLIGHTER_WEIGHTS", str(t / "no-such.pth"))},
+     ["enhance", "--enhancer", "darklighter", "--out", "{tmp}/o", "{png}"], 2,
+     "no-such.pth: $TOOLKIT_DARKLIGHTER_WEIGHTS names no weights file"),
+    ("weights: $TOOLKIT_ZERODCE_WEIGHTS names no file", lambda t: {"env": ("TOOLKIT_ZERODCE_WEIGHTS", str(t))},
+     ["run", "--tracker", "kcf", "--mode", "frame", "--enhancer", "zerodce", "--dataset", "rendered", "--results",
+      "{tmp}/runs", "--no-progress"], 2, "$TOOLKIT_ZERODCE_WEIGHTS names no weights file"),
     # initial boxes that OpenCV asserts on, or that track nothing
     ("track: init box outside the frame", lambda t: {"tiny": tiny_dataset(t / "d")},
      ["track", "--video", "{tiny}/data_seq/s1", "--tracker", "csrt", "--init", "500,400,20,20", "--out", "{tmp}/t",
@@ -236,6 +243,8 @@ def test_probe(build, argv, code, expected, tmp_path, capsys, monkeypatch):
     night = names.get("night")
     before = {p: p.read_bytes() for p in night.iterdir()} if night else {}
     monkeypatch.delenv("TOOLKIT_DEBUG", raising=False)
+    if "env" in names:
+        monkeypatch.setenv(*names["env"])
     assert main([a.format(**names) for a in argv]) == code
     err = capsys.readouterr().err
     assert expected in err, err[-800:]
