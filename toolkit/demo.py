@@ -4,10 +4,11 @@ Runs trackers {csrt, kcf} (plus ``nanotrack`` / ``siamapn`` when their weights a
 runnable enhancer of {identity, darklighter, lime, zerodce} on the night twins, and each tracker
 alone on the day twins; evaluates both (pysot convention); adds the day→night gap each enhancer
 recovers; writes ``report.json``, the tables and the plots to ``OUT`` (default
-``results/synthdark``, or ``results/synthdark/quick`` with ``--quick``) and prints the gain table.
-Trackers that crop their own patches get the enhancer on the patches (``patch``, the paper's
-placement); the OpenCV trackers get whole enhanced frames (``frame``: no seam in their search
-window; one enhancement per frame serves both).
+``results/synthdark``, or ``results/synthdark/quick`` with ``--quick``), prints the gain table and
+ends with the results site ``OUT/site/index.html`` (``toolkit report``). Trackers that crop their
+own patches get the enhancer on the patches (``patch``, the paper's placement); the OpenCV
+trackers get whole enhanced frames (``frame``: no seam in their search window; one enhancement per
+frame serves both).
 """
 
 from __future__ import annotations
@@ -20,6 +21,7 @@ from toolkit.evaluation.report import add_gap_recovered, evaluate, save_report
 from toolkit.evaluation.tables import to_markdown, write_tables
 from toolkit.plots import plot_report
 from toolkit.registry import ENHANCERS, TRACKERS, create_dataset
+from toolkit.report_site import ReportSource, build_site
 from toolkit.runner import RunSpec, run
 
 CORE_TRACKERS = ("csrt", "kcf")
@@ -67,5 +69,8 @@ def demo(results: Path = Path("runs"), out: Optional[Path] = None, quick: bool =
     print(to_markdown(tables["scores"]))
     print("gains on the night twins (gap_recovered: share of the day→night gap recovered):")
     print(to_markdown(tables["gains"]))
+    index = build_site([ReportSource(out / "report.json", report, Path(results) / "synthdark", "synthdark")], [],
+                       out / "site", log=lambda line: None)
     print(f"report, tables and plots: {out}  ({time.perf_counter() - start:.0f} s)")
+    print(f"results site: {index.resolve()}")
     return report

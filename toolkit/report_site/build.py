@@ -1,0 +1,504 @@
+"""Builds the static results site from reports, the result folders behind them and comparisons.
+
+Layout of a site (every path relative, so it opens from ``file://`` and can be copied anywhere)::
+
+    index.html                 overview of the first report (or the first comparison)
+    sequences.html             its per-sequence table; seq/<name>.html one page per sequence
+    plots/*.svg  img/<seq>/*.jpg
+    r-<label>/...              the same for every further report
+    compare-<label>/index.html a ``toolkit compare`` result: forest plot and table
+    static/site.css  static/site.js
+
+The site is built in a temporary sibling folder and swapped in by renames, so an interrupted build
+leaves the previous site as it was.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import os
+import re
+import shutil
+import tempfile
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable, Optional
+
+import numpy as np
+
+from toolkit.errors import ToolkitError
+from toolkit.io import atomic_write_bytes
+from toolkit.report_site import figures, frames
+
+PACKAGE = Path(__file__).resolve().parent
+STRIP_FRAMES = 4  # thumbnails of the frames where the runs disagree most, per sequence
+SCRUB_FRAMES = 60  # at most this many frames in a sequence page's scrubber
+
+
+@dataclass
+class ReportSource:
+    """One ``report.json`` and the folder of run folders it was scored from (None: not found)."""
+
+    path: Path
+    report: dict
+    results: Optional[Path]
+    label: str = ""
+
+
+@dataclass
+class CompareSource:
+    path: Path
+    result: dict
+    label: str = ""
+
+
+@dataclass
+class Page:
+    path: str  # relative to the site root
+    template: str
+    context: dict = field(default_factory=dict)
+
+
+def _read_json(path: Path) -> dict:
+    try:
+        data = json.loads(path.read_text())
+    except FileNotFoundError:
+        raise ToolkitError("file not found", path) from None
+    except json.JSONDecodeError as exc:
+        raise ToolkitError(f"invalid JSON: {exc.msg}", path, exc.lineno) from None
+    if not isinstance(data, dict):
+        raise ToolkitError("not a report.json or compare.json (not a JSON object)", path)
+    return data
+
+
+def _has_runs(folder: Path, report: dict) -> bool:
+    return folder.is_dir() and all((folder / run).is_dir() for run in report.get("runs", {}))
+
+
+def resolve_sources(items: list[Path], results: Optional[list[Path]] = None,
+                    default_results: Path = Path("runs")) -> tuple[list[ReportSource], list[CompareSource]]:
+    """Reports and comparisons from paths given on the command line.
+
+    Each item is a ``report.json`` / ``compare.json`` or a folder holding one. The result folders
+    of the i-th report are ``results[i]`` when given, else the report's own folder when it holds a
+    folder per run (``toolkit eval``'s default), else ``default_results/<dataset>`` (``toolkit
+    run``'s default), else none: that report's site has no frames and no IoU curves."""
+    reports, compares = [], []
+    for item in items:
+        item = Path(item)
+        if item.is_dir():
+            for name in ("report.json", "compare.json"):
+                if (item / name).is_file():
+                    item = item / name
+                    break
+            else:
+                raise ToolkitError("no report.json or compare.json in this folder", item)
+        data = _read_json(item)
+        if "rows" in data and "metric" in data:
+            compares.append(CompareSource(item, data))
+        elif "runs" in data and "dataset" in data:
+            reports.append(ReportSource(item, data, None))
+        else:
+            raise ToolkitError("not a report.json written by `toolkit eval` nor a compare.json", item)
+    if results and len(results) > len(reports):
+        raise ToolkitError(f"{len(results)} --results folders for {len(reports)} report(s)")
+    for i, source in enumerate(reports):
+        if results and i < len(results):
+            if not _has_runs(Path(results[i]), source.report):
+                raise ToolkitError(f"no run folder for every run of {source.path} "
+                                   f"({', '.join(source.report['runs'])})", results[i])
+            source.results = Path(results[i])
+            continue
+        for candidate in (source.path.parent, Path(default_results) / source.report["dataset"].get("name", "")):
+            if _has_runs(candidate, source.report):
+                source.results = candidate
+                break
+    _label(reports, lambda s: s.report["dataset"].get("name") or s.path.parent.name)
+    _label(compares, lambda s: f"{s.result['metric']}-{s.path.parent.name}")
+    return reports, compares
+
+
+def _label(sources: list, base: Callable) -> None:
+    seen: dict[str, int] = {}
+    for source in sources:
+        label = re.sub(r"[^A-Za-z0-9_.-]+", "-", base(source)).strip("-.") or "report"
+        seen[label] = seen.get(label, 0) + 1
+        source.label = label if seen[label] == 1 else f"{label}-{seen[label]}"
+
+
+def file_name(name: str) -> str:
+    """``name`` (a sequence, attribute or enhancer, from dataset files) as a file name that needs no
+    URL escaping: other characters become ``_``, plus a short hash so that two names stay apart."""
+    safe = re.sub(r"[^A-Za-z0-9_.-]", "_", name).lstrip(".") or "_"
+    if safe == name:
+        return name
+    return f"{safe}-{hashlib.sha1(name.encode()).hexdigest()[:6]}"
+
+
+# -- formatting --------------------------------------------------------------------------------------
+def _finite(value) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+
+
+def cell(value, kind: str = "score", href: Optional[str] = None, heat: bool = False, interval=None) -> dict:
+    """A table cell: display text, sort key (numbers sort as numbers; missing values last), style."""
+    if isinstance(value, str):
+        return {"text": value, "sort": value, "href": href, "style": None}
+    if not _finite(value):
+        return {"text": "–", "sort": "", "href": href, "style": None}
+    text = {"score": f"{value:.3f}", "gain": f"{value:+.3f}", "pct": f"{value:+.2f} %", "share": f"{100 * value:.0f} %",
+            "ms": f"{value:.1f}", "fps": f"{value:.1f}", "int": f"{value:d}" if isinstance(value, int) else f"{value:g}",
+            "ratio": f"{value:.3f}"}[kind]
+    if interval:
+        text += " [" + ", ".join(f"{v:+.3f}" for v in interval) + "]"
+    style = None
+    if heat:  # red (0) to green (1): the eye finds lost tracks before reading a number
+        hue = 120 * min(1.0, max(0.0, value))
+        style = f"background:hsl({hue:.0f},62%,78%)"
+    return {"text": text, "sort": repr(float(value)), "href": href, "style": style}
+
+
+def table(table_id: str, columns: list[tuple[str, str]], rows: list[list[dict]], caption: str = "") -> dict:
+    """``columns``: (label, "number" | "text"); every row a list of :func:`cell` dicts."""
+    return {"id": table_id, "caption": caption, "rows": rows,
+            "columns": [{"label": label, "type": kind} for label, kind in columns]}
+
+
+# -- the pages of one report -------------------------------------------------------------------------
+def scores_table(report: dict) -> dict:
+    has_gap = any("gap_recovered" in r for r in report["runs"].values())
+    columns = [("run", "text"), ("tracker", "text"), ("enhancer", "text"), ("success AUC", "number"),
+               ("precision @20 px", "number"), ("norm. prec. @0.20", "number"), ("FPS", "number"),
+               ("enhancer ms", "number"), ("tracker ms", "number"), ("enhancer share", "number")]
+    if has_gap:
+        columns += [("gap recovered (success)", "number"), ("gap recovered (precision)", "number")]
+    rows = []
+    for name, run in sorted(report["runs"].items(), key=lambda kv: -kv[1]["overall"]["success_auc"]):
+        o = run["overall"]
+        enh, trk = o.get("enhancer_ms"), o.get("tracker_ms")
+        share = enh / (enh + trk) if _finite(enh) and _finite(trk) and enh + trk > 0 else None
+        row = [cell(name), cell(run["tracker"]), cell(run["enhancer"] or ""), cell(o["success_auc"]),
+               cell(o["precision_20px"]), cell(o.get("norm_precision_0.20")), cell(o.get("fps"), "fps"),
+               cell(enh, "ms"), cell(trk, "ms"), cell(share, "share")]
+        if has_gap:
+            gap = run.get("gap_recovered", {})
+            row += [cell(gap.get("success_auc"), "ratio"), cell(gap.get("precision_20px"), "ratio")]
+        rows.append(row)
+    return table("scores", columns, rows, "Every run over all sequences (OPE); FPS, ms per frame and the enhancer's share of the frame time: "
+                                         "mean over frames 1…n−1")
+
+
+def gains_table(report: dict) -> dict:
+    """The paper's Table I: per enhancer run, the scores and their gain over the tracker's baseline."""
+    rows_in = [g for g in report.get("gains", []) if g["subset"] == "ALL"]
+    has_gap = any("gap_recovered_success" in g for g in rows_in)
+    columns = [("run", "text"), ("tracker", "text"), ("enhancer", "text"), ("baseline", "text"),
+               ("success", "number"), ("Δ success [95 % interval]", "number"), ("Δ success %", "number"),
+               ("precision", "number"), ("Δ precision [95 % interval]", "number"), ("Δ precision %", "number")]
+    if has_gap:
+        columns += [("gap recovered (success)", "number"), ("gap recovered (precision)", "number")]
+    rows = []
+    for g in rows_in:
+        row = [cell(g["run"]), cell(g["tracker"]), cell(g["enhancer"]), cell(g["baseline"]), cell(g["success_auc"]),
+               cell(g["success_auc"] - g["baseline_success_auc"], "gain", interval=g.get("success_gain_ci95")),
+               cell(g["success_gain_pct"], "pct"), cell(g["precision_20px"]),
+               cell(g["precision_20px"] - g["baseline_precision_20px"], "gain", interval=g.get("precision_gain_ci95")),
+               cell(g["precision_gain_pct"], "pct")]
+        if has_gap:
+            row += [cell(g.get("gap_recovered_success"), "ratio"), cell(g.get("gap_recovered_precision"), "ratio")]
+        rows.append(row)
+    return table("gains", columns, rows, "Gain over each tracker's run without enhancement (paper Table I); "
+                                         "95 % intervals: paired BCa bootstrap over sequences")
+
+
+def attributes_table(report: dict) -> dict:
+    """The paper's Table II: per attribute, each run's scores without and with its enhancer."""
+    counts = report.get("attribute_sequences", {})
+    columns = [("attribute", "text"), ("sequences", "number"), ("run", "text"), ("success without", "number"),
+               ("success with", "number"), ("Δ success %", "number"), ("precision without", "number"),
+               ("precision with", "number"), ("Δ precision %", "number")]
+    rows = [[cell(g["subset"]), cell(counts.get(g["subset"]), "int"), cell(g["run"]), cell(g["baseline_success_auc"]),
+             cell(g["success_auc"]), cell(g["success_gain_pct"], "pct"), cell(g["baseline_precision_20px"]),
+             cell(g["precision_20px"]), cell(g["precision_gain_pct"], "pct")]
+            for g in report.get("gains", []) if g["subset"] != "ALL"]
+    return table("attributes", columns, rows, "Per attribute, without and with each enhancer (paper Table II)")
+
+
+def per_sequence_tables(report: dict, attributes: dict[str, list[str]], linked: set[str]) -> list[dict]:
+    runs = list(report["runs"])
+    names = sorted(next(iter(report["runs"].values()))["per_sequence"]) if runs else []
+    out = []
+    for metric, title in (("success_auc", "success AUC"), ("precision_20px", "precision @20 px")):
+        columns = [("sequence", "text"), ("attributes", "text")] + [(run, "number") for run in runs]
+        rows = [[cell(n, href=f"seq/{file_name(n)}.html" if n in linked else None), cell(" ".join(attributes.get(n, [])))]
+                + [cell(report["runs"][r]["per_sequence"][n][metric], heat=True) for r in runs] for n in names]
+        out.append(table(f"per-sequence-{metric}", columns, rows, f"{title} of every run on each sequence"))
+    return out
+
+
+def _sequence_attributes(report: dict, dataset) -> dict[str, list[str]]:
+    if dataset is not None:
+        return {s.name: sorted(a for a, v in s.attributes.items() if v) for s in dataset.sequences}
+    return {}
+
+
+def _run_meta(results: Optional[Path], run: str) -> dict:
+    path = results / run / "run.json" if results else None
+    if path and path.is_file():
+        try:
+            return json.loads(path.read_text())
+        except json.JSONDecodeError:
+            pass
+    return {}
+
+
+def build_report_pages(source: ReportSource, prefix: str, files: dict[str, bytes], nav: list,
+                       strip: int = STRIP_FRAMES, scrub: int = SCRUB_FRAMES, log=print) -> list[Page]:
+    """The pages of one report under ``prefix`` (``""`` or ``r-<label>/``); pictures go into ``files``."""
+    report = source.report
+    styles = figures.run_styles(report)
+    groups = ["ALL"] + sorted(report.get("attribute_sequences", {}))
+    plots = []
+    for group in groups:
+        for kind in ("success", "precision"):
+            name = f"plots/{kind}_{file_name(group)}.svg"
+            files[prefix + name] = figures.curve_svg(report, group, kind).encode()
+            plots.append({"src": name, "alt": f"{kind} plot, {group}", "group": group})
+
+    dataset, why_not = (None, "no result folders found (pass --results)") if source.results is None else \
+        frames.load_report_dataset(report)
+    if dataset is not None:
+        expected = report["dataset"].get("frames")
+        if expected is not None and dataset.num_frames != expected:
+            dataset, why_not = None, (f"the dataset found here has {dataset.num_frames} frames, the report "
+                                      f"{expected}: not the one it was scored on")
+    if why_not:
+        log(f"report {source.path}: no sequence pages: {why_not}")
+    attributes = _sequence_attributes(report, dataset)
+    legend = [{"run": run, "index": i, "colour": styles[run][2], "dash": styles[run][3]}
+              for i, run in enumerate(report["runs"])]
+    sequence_pages: list[Page] = []
+    if dataset is not None:
+        dataset.prepare(progress=False)
+        for seq in dataset.sequences:
+            page = _sequence_page(source, seq, dataset, prefix, files, legend, strip, scrub, log)
+            if page is not None:
+                sequence_pages.append(page)
+    linked = {p.context["sequence"] for p in sequence_pages}
+    common = {"report": report, "label": source.label, "source_path": str(source.path), "nav": nav,
+              "results_dir": str(source.results) if source.results else None, "why_no_frames": why_not}
+    pages = [Page(prefix + "index.html", "overview.html",
+                  {**common, "scores": scores_table(report), "gains": gains_table(report),
+                   "attributes": attributes_table(report), "plots": plots}),
+             Page(prefix + "sequences.html", "sequences.html",
+                  {**common, "tables": per_sequence_tables(report, attributes, linked)})]
+    for page in sequence_pages:
+        page.context.update(common)
+    return pages + sequence_pages
+
+
+def _fit(width: int, height: int, side: int) -> list[int]:
+    """The size :func:`frames.thumbnail` gives a ``width`` × ``height`` frame."""
+    scale = min(1.0, side / max(width, height))
+    return [max(1, round(width * scale)), max(1, round(height * scale))] if scale < 1.0 else [width, height]
+
+
+def _box(values) -> Optional[list[float]]:
+    if values is None or not all(_finite(float(v)) for v in values):
+        return None
+    return [round(float(v), 1) for v in values]
+
+
+def _sequence_page(source: ReportSource, seq, dataset, prefix: str, files: dict[str, bytes], legend: list,
+                   strip: int, scrub: int, log) -> Optional[Page]:
+    report, n = source.report, len(seq)
+    convention = report.get("convention", "pysot")
+    boxes, overlaps = {}, {}
+    for run in report["runs"]:
+        b = frames.run_boxes(source.results / run, seq.name, n)
+        if b is None:
+            log(f"{seq.name}: no page (run {run} has no result file for it)")
+            return None
+        if not frames.scored_as_reported(seq.ground_truth, source.results / run / f"{seq.name}.txt",
+                                         report["runs"][run]["per_sequence"][seq.name]["success_auc"], convention):
+            log(f"{seq.name}: no page (the ground truth or the result file of {run} found here is not what the "
+                "report was scored on)")
+            return None
+        boxes[run] = b
+        overlaps[run] = frames.frame_ious(seq.ground_truth, b, convention)
+    marked = frames.disagreement_frames(list(overlaps.values()), strip)
+    svg_name = f"plots/iou_{file_name(seq.name)}.svg"
+    files[prefix + svg_name] = figures.iou_svg(report, overlaps, marked).encode()
+
+    height, width = seq.load_frame(0).shape[:2]
+    def night(frame: int, side: int = frames.THUMB_SIDE, stem: str = "f") -> str:
+        src = f"img/{file_name(seq.name)}/{stem}{frame:06d}.jpg"
+        if prefix + src not in files:
+            files[prefix + src], _ = frames.thumbnail(seq.load_frame(frame), side)
+        return src
+
+    enhancers: dict[tuple, frames.EnhancedViews] = {}
+    for run in report["runs"]:
+        meta = _run_meta(source.results, run)
+        name = meta.get("enhancer", report["runs"][run].get("enhancer"))
+        params = meta.get("enhancer_params") or {}
+        if name and name != "identity":
+            key = (name, json.dumps(params, sort_keys=True, default=str))
+            enhancers.setdefault(key, frames.EnhancedViews(name, params))
+
+    def overlay(frame: int) -> dict:
+        return {"gt": _box(seq.ground_truth[frame]),
+                "runs": [_box(boxes[entry["run"]][frame]) for entry in legend]}
+
+    thumbs = []
+    for frame in marked:
+        views = [{"title": "night frame", "src": night(frame)}]
+        for (name, _), views_of in enhancers.items():
+            src = f"img/{file_name(seq.name)}/f{frame:06d}_{file_name(name)}.jpg"
+            if prefix + src not in files:
+                files[prefix + src] = views_of.thumbnail(dataset.root, seq, frame)
+            views.append({"title": f"enhanced: {name}", "src": src})
+        values = {run: float(overlaps[run][frame]) for run in report["runs"]}
+        best, worst = max(values, key=values.get), min(values, key=values.get)
+        thumbs.append({"frame": frame, "views": views, **overlay(frame),
+                       "note": f"IoU from {values[worst]:.2f} ({worst}) to {values[best]:.2f} ({best})"})
+    scrub_frames = frames.scrub_frames(n, scrub)
+    scrubber = {"frames": scrub_frames, "src": [night(f, frames.SCRUB_SIDE, "s") for f in scrub_frames],
+                "gt": [_box(seq.ground_truth[f]) for f in scrub_frames],
+                "runs": [[_box(boxes[e["run"]][f]) for f in scrub_frames] for e in legend],
+                "iou": [[round(float(overlaps[e["run"]][f]), 3) for f in scrub_frames] for e in legend]}
+    scores = table("sequence-scores", [("run", "text"), ("success AUC", "number"), ("precision @20 px", "number"),
+                                       ("norm. precision @0.20", "number"), ("mean IoU", "number")],
+                   [[cell(run), cell(r["per_sequence"][seq.name]["success_auc"], heat=True),
+                     cell(r["per_sequence"][seq.name]["precision_20px"], heat=True),
+                     cell(r["per_sequence"][seq.name].get("norm_precision_0.20"), heat=True),
+                     cell(float(np.nanmean(overlaps[run])) if n else None, heat=True)]
+                    for run, r in report["runs"].items()], f"Every run on {seq.name}")
+    attrs = sorted(a for a, v in seq.attributes.items() if v)
+    return Page(f"{prefix}seq/{file_name(seq.name)}.html", "sequence.html",
+                {"sequence": seq.name, "frames": n, "attributes_of": attrs, "size": [width, height],
+                 "tsize": _fit(width, height, frames.THUMB_SIDE), "ssize": _fit(width, height, frames.SCRUB_SIDE),
+                 "iou_src": svg_name, "thumbs": thumbs, "scrubber": scrubber, "legend": legend, "scores": scores})
+
+
+def build_compare_page(source: CompareSource, prefix: str, files: dict[str, bytes], nav: list) -> Page:
+    result = source.result
+    files[prefix + "forest.svg"] = figures.forest_svg(result).encode()
+    with_reference = result.get("reference") is not None
+    columns = [("reports", "text"), ("run", "text"), ("baseline", "text"), ("sequences", "number"),
+               ("baseline mean", "number"), ("mean", "number"), ("gain [95 % interval]", "number"),
+               ("better", "number"), ("worse", "number")]
+    if with_reference:
+        columns += [("reference mean", "number"), ("reference gain [95 % interval]", "number"),
+                    ("minus reference [95 % interval]", "number"), ("share of reference gain", "number"),
+                    ("share 95 % interval", "text")]
+    rows = []
+    for r in result["rows"]:
+        row = [cell(r["reports"]), cell(r["run"]), cell(r["baseline"]), cell(r["sequences"], "int"),
+               cell(r["baseline_mean"]), cell(r["mean"]), cell(r["gain"], "gain", interval=r.get("gain_ci95")),
+               cell(r["sequences_better"], "int"), cell(r["sequences_worse"], "int")]
+        if with_reference:
+            interval = r.get("share_ci95")
+            row += [cell(r.get("reference_mean")),
+                    cell(r.get("reference_gain"), "gain", interval=r.get("reference_gain_ci95")),
+                    cell(r.get("minus_reference"), "gain", interval=r.get("minus_reference_ci95")),
+                    cell(r.get("share_of_reference_gain"), "share"),
+                    cell(f"[{100 * interval[0]:.0f} %, {100 * interval[1]:.0f} %]" if interval else
+                         "– (the reference's gain is not clearly above 0)" if r.get("share_of_reference_gain") is not None
+                         else "–")]
+        rows.append(row)
+    return Page(prefix + "index.html", "compare.html",
+                {"result": result, "label": source.label, "source_path": str(source.path), "nav": nav,
+                 "table": table("compare", columns, rows, f"{result['metric']}, paired over sequences "
+                                                          f"({result['method']}, {result['resamples']} resamples)")})
+
+
+# -- writing -----------------------------------------------------------------------------------------
+def _environment():
+    import jinja2
+
+    env = jinja2.Environment(loader=jinja2.FileSystemLoader(str(PACKAGE / "templates")),
+                             autoescape=jinja2.select_autoescape(["html"]), undefined=jinja2.StrictUndefined,
+                             trim_blocks=True, lstrip_blocks=True)
+    return env
+
+
+def build_site(reports: list[ReportSource], compares: list[CompareSource], out: Path,
+               strip: int = STRIP_FRAMES, scrub: int = SCRUB_FRAMES, log: Callable[[str], None] = print) -> Path:
+    """Write the site to ``out`` (replacing a previous one whole) and return its ``index.html``."""
+    if not reports and not compares:
+        raise ToolkitError("nothing to report: give a report.json or a compare.json")
+    out = Path(out)
+    _check_target(out)
+    start = time.perf_counter()
+    entries = [("report", s) for s in reports] + [("compare", s) for s in compares]
+    prefixes = {}
+    for i, (kind, s) in enumerate(entries):
+        prefixes[id(s)] = "" if i == 0 else (f"r-{s.label}/" if kind == "report" else f"compare-{s.label}/")
+    nav = [{"label": s.label if kind == "report" else f"compare: {s.label}", "href": prefixes[id(s)] + "index.html",
+            "prefix": prefixes[id(s)]} for kind, s in entries]
+    files: dict[str, bytes] = {}
+    pages: list[Page] = []
+    for kind, s in entries:
+        if kind == "report":
+            log(f"site: report {s.path} ({len(s.report['runs'])} runs)")
+            pages += build_report_pages(s, prefixes[id(s)], files, nav, strip, scrub, log)
+        else:
+            pages.append(build_compare_page(s, prefixes[id(s)], files, nav))
+    env = _environment()
+    for page in pages:
+        depth = page.path.count("/")
+        root = "../" * depth
+        section = page.path.split("/")[0] + "/" if page.path.startswith(("r-", "compare-")) else ""
+        html = env.get_template(page.template).render(root=root, base=root + section, section=section,
+                                                      generated=time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
+                                                      **page.context)
+        files[page.path] = html.encode()
+    for name in ("site.css", "site.js"):
+        files[f"static/{name}"] = (PACKAGE / "static" / name).read_bytes()
+    _write_swapped(out, files)
+    index = out / "index.html"
+    size = sum(len(v) for v in files.values())
+    log(f"site: {len(pages)} pages, {len(files)} files, {size / 1e6:.1f} MB in {time.perf_counter() - start:.1f} s: {index}")
+    return index
+
+
+def _check_target(out: Path) -> None:
+    """A site replaces ``out`` whole: only an earlier site (or nothing) may be there."""
+    if out.exists() and not out.is_dir():
+        raise ToolkitError("--out exists and is not a folder", out)
+    if out.is_dir() and any(out.iterdir()) and not (out / "index.html").is_file():
+        raise ToolkitError("--out is a folder that holds something other than a site (no index.html): "
+                           "refusing to replace it", out)
+
+
+def _write_swapped(out: Path, files: dict[str, bytes]) -> None:
+    """Write ``files`` into a fresh sibling folder, then put it in place of ``out``.
+
+    The old site is moved aside before the new one is renamed in and only removed after: a crash
+    before the first rename leaves the old site untouched, one between the two renames leaves it in
+    the ``.<name>.old-*`` folder beside (and the next build cleans such leftovers)."""
+    out = out.absolute()
+    _check_target(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.new-", dir=out.parent))
+    try:
+        for rel, data in files.items():
+            atomic_write_bytes(tmp / rel, data)
+        os.chmod(tmp, 0o755)  # mkdtemp makes it owner-only; a site is for reading
+        old = None
+        if out.exists():
+            old = Path(tempfile.mkdtemp(prefix=f".{out.name}.old-", dir=out.parent))
+            os.rename(out, old / "site")
+        os.rename(tmp, out)
+        if old is not None:
+            shutil.rmtree(old, ignore_errors=True)
+    finally:
+        if tmp.exists():
+            shutil.rmtree(tmp, ignore_errors=True)
+    for pattern in (f".{out.name}.old-*", f".{out.name}.new-*"):  # left by builds that were killed
+        for leftover in out.parent.glob(pattern):
+            shutil.rmtree(leftover, ignore_errors=True)
