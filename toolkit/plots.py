@@ -2,11 +2,15 @@
 
 Legends read ``[0.xxx] run`` sorted by score, as pysot's plots do; all runs of one tracker share its
 colour and each enhancer has its own line style, so the effect of an enhancer reads at a glance.
+Attribute names come from dataset files: in a file name their separators and control characters
+become ``_`` (the title keeps the name as written), so every plot lands in the output folder.
 """
 
 from __future__ import annotations
 
+import hashlib
 import io
+import re
 from pathlib import Path
 
 import matplotlib
@@ -15,7 +19,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from toolkit.io import atomic_write_bytes  # noqa: E402
+from toolkit.io import atomic_write_bytes, safe_component  # noqa: E402
 
 LINE_STYLES = ["-", "--", "-.", ":", (0, (5, 1)), (0, (3, 1, 1, 1, 1, 1))]
 
@@ -33,10 +37,32 @@ def _save(fig, stem: Path) -> list[Path]:
     for ext in ("png", "pdf"):
         buffer = io.BytesIO()
         fig.savefig(buffer, format=ext, dpi=150, bbox_inches="tight")
-        atomic_write_bytes(stem.with_suffix(f".{ext}"), buffer.getvalue())
-        paths.append(stem.with_suffix(f".{ext}"))
+        # appended, not with_suffix: that would cut an attribute name at its last dot ("A.B" → "A.png")
+        path = stem.parent / safe_component(f"{stem.name}.{ext}", "plot file")
+        atomic_write_bytes(path, buffer.getvalue())
+        paths.append(path)
     plt.close(fig)
     return paths
+
+
+_UNSAFE = re.compile(r"[/\\\x00-\x1f\x7f]")
+
+
+def file_stems(groups: list[str]) -> dict[str, str]:
+    """Each group name as a file-name part: unsafe characters → ``_``, overlong names shortened with a
+    digest, and a ``_2``, ``_3`` … where two names would meet in one file."""
+    stems, used = {}, set()
+    for group in groups:
+        stem = _UNSAFE.sub("_", group)
+        if len(stem.encode()) > 120:
+            stem = stem.encode()[:100].decode(errors="ignore") + "-" + hashlib.sha256(group.encode()).hexdigest()[:8]
+        candidate, k = stem, 1
+        while candidate in used:
+            k += 1
+            candidate = f"{stem}_{k}"
+        used.add(candidate)
+        stems[group] = candidate
+    return stems
 
 
 def _metric(report: dict, run: str, group: str) -> dict:
@@ -93,9 +119,10 @@ def plot_report(report: dict, out: Path) -> list[Path]:
     out = Path(out)
     paths = []
     groups = ["ALL"] + sorted(report.get("attribute_sequences", {}))
+    stems = file_stems(groups)
     for group in groups:
         for kind in ("success", "precision"):
-            paths += curve_plot(report, group, kind, out / f"{kind}_{group}")
+            paths += curve_plot(report, group, kind, out / f"{kind}_{stems[group]}")
     paths += gain_chart(report, out / "gains")
     return paths
 

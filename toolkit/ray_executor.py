@@ -9,7 +9,10 @@ and per-frame timings; the driver writes every result file, atomically, through 
 layout and the resume behaviour are the local runner's. A task whose worker process dies is retried
 ``max_retries`` times; a job that still fails is reported with its sequence and error while the
 others finish. Nodes of a cluster need the toolkit installed (same version) — the repository is not
-uploaded.
+uploaded. A node keeps the weights it received in a folder private to its user (mode 0700) and uses a
+copy there only when its content has the digest it was shipped with, so a file planted under the
+predictable name is replaced, never loaded. Planning (run.json, the configuration check, the run
+folders' locks) is the local runner's, so resuming and exclusion behave the same on Ray.
 """
 
 from __future__ import annotations
@@ -26,11 +29,9 @@ from typing import Callable, Optional
 import numpy as np
 
 from toolkit.errors import ToolkitError
-from toolkit.runner import THREAD_VARIABLES, Job, JobFailure, Plan, RunSpec, SequenceResult
+from toolkit.runner import FILE_PARAMS, THREAD_VARIABLES, Job, JobFailure, Plan, RunSpec, SequenceResult
 
 INSTALL_HINT = 'pip install ".[ray]"'
-#: plug-in parameters that name files or folders the task must receive, not paths it can open
-FILE_PARAMS = ("weights", "onnx_model")
 
 
 def import_ray():
@@ -83,6 +84,7 @@ class ShippedFiles:
     is_dir: bool
     files: tuple  # ((file name, bytes), ...)
     digest: str
+    sha256: tuple = ()  # per file, in the order of ``files``: what a node's copy must hash to
 
     @classmethod
     def pack(cls, path: str) -> "ShippedFiles":
@@ -92,21 +94,57 @@ class ShippedFiles:
         else:
             files = ((source.name, source.read_bytes()),)
         digest = hashlib.sha256()
-        for name, data in files:
-            digest.update(name.encode() + b"\0" + hashlib.sha256(data).digest())
-        return cls(source.name, source.is_dir(), files, digest.hexdigest()[:20])
+        hashes = tuple(hashlib.sha256(data).digest() for _, data in files)
+        for (name, _), sha in zip(files, hashes):
+            digest.update(name.encode() + b"\0" + sha)
+        return cls(source.name, source.is_dir(), files, digest.hexdigest()[:20], tuple(h.hex() for h in hashes))
 
     def materialise(self) -> str:
-        """Write the files below this node's temporary folder (once) and return the path to pass on."""
-        from toolkit.io import atomic_write_bytes
+        """Write the files below this node's private weights folder (once) and return the path to pass on.
 
-        base = Path(tempfile.gettempdir()) / "toolkit-ray" / "weights" / self.digest
-        folder = base / self.name if self.is_dir else base
-        for name, data in self.files:
-            target = folder / name
-            if not target.is_file() or target.stat().st_size != len(data):  # atomic writes: present = whole
+        A copy already there is used only when its content hashes to what was shipped: its name is
+        predictable (the digest), so size alone would trust a planted file; anything else is rewritten.
+        """
+        from toolkit.io import atomic_write_bytes, safe_component
+
+        base = node_weights_dir() / self.digest
+        folder = base / safe_component(self.name, "weights") if self.is_dir else base
+        hashes = self.sha256 or tuple(hashlib.sha256(data).hexdigest() for _, data in self.files)
+        for (name, data), expected in zip(self.files, hashes):
+            target = folder / safe_component(name, "weights file")
+            if not _has_digest(target, expected):
                 atomic_write_bytes(target, data)
-        return str(folder if self.is_dir else folder / self.name)
+        return str(folder if self.is_dir else folder / safe_component(self.name, "weights"))
+
+
+def node_weights_dir() -> Path:
+    """``<tmp>/toolkit-ray-<uid>/weights``: this user's own, mode 0700, so no other user can plant files."""
+    uid = os.getuid() if hasattr(os, "getuid") else 0
+    base = Path(tempfile.gettempdir()) / f"toolkit-ray-{uid}"
+    try:
+        base.mkdir(mode=0o700, parents=True, exist_ok=True)
+        info = os.lstat(base)
+    except OSError as exc:
+        raise ToolkitError(f"cannot create the node's weights folder: {exc.strerror or exc}", base) from None
+    import stat
+
+    if not stat.S_ISDIR(info.st_mode) or (hasattr(os, "getuid") and info.st_uid != uid):
+        raise ToolkitError("the node's weights folder is not a folder owned by this user; remove it", base)
+    if info.st_mode & 0o077:
+        os.chmod(base, 0o700)  # one made by an older toolkit, or under another umask
+    folder = base / "weights"
+    folder.mkdir(mode=0o700, exist_ok=True)
+    return folder
+
+
+def _has_digest(path: Path, expected: str) -> bool:
+    if path.is_symlink() or not path.is_file():
+        return False
+    digest = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for chunk in iter(lambda: fh.read(1 << 20), b""):
+            digest.update(chunk)
+    return digest.hexdigest() == expected
 
 
 class ShippedSequence:
@@ -239,6 +277,11 @@ class RayExecutor:
         self.in_flight = in_flight
         self.cluster_cpus: Optional[float] = None
         import_ray()  # a missing Ray is an error before any planning or rendering
+
+    @property
+    def device(self) -> Optional[str]:
+        """What a task gives plug-ins that take a ``device`` and were given none (recorded in run.json)."""
+        return "cuda" if self.gpus_per_job > 0 else None
 
     @property
     def workers(self) -> int:

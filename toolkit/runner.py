@@ -8,6 +8,12 @@ crops; ``roi``: the runner enhances a square window of side k·√(w·h) around 
 so an interrupted run resumes where it stopped. Workers are separate processes; each job builds
 its own tracker and enhancer from names and parameters, so results do not depend on ``--workers``.
 
+A run folder belongs to one configuration: ``run.json`` records a digest of everything that
+determines the boxes (plug-ins, their parameters, the content of their weights, mode, window,
+dataset), resuming under another configuration is refused (``force`` discards the old results), and
+a lock file keeps a second process out while one writes. Every name that becomes a path (dataset,
+run, sequence) must be a single path component, so every write stays under the results folder.
+
 :func:`run` = :func:`plan_run` (checks, run.json, the jobs left after resuming) + an executor that
 runs the jobs (:class:`LocalExecutor` here, :class:`toolkit.ray_executor.RayExecutor` on Ray) + this
 process writing every result file as each job comes back.
@@ -15,10 +21,17 @@ process writing every result file as each job comes back.
 
 from __future__ import annotations
 
+import contextlib
+import hashlib
 import json
 import math
 import multiprocessing
+import os
 import platform
+import re
+import signal
+import sys
+import threading
 import time
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import dataclass, field
@@ -30,10 +43,13 @@ import numpy as np
 from datasets.base import Dataset, Sequence
 from toolkit import __version__
 from toolkit.errors import ToolkitError
-from toolkit.io import atomic_write_text, format_boxes, read_boxes
+from toolkit.io import atomic_write_text, format_boxes, read_boxes, safe_component
 from toolkit.registry import create_enhancer, create_tracker
+from trackers.base import check_init_box
 
 MODES = ("patch", "roi", "frame")
+#: plug-in parameters that name files or folders: recorded by content, shipped by content to Ray tasks
+FILE_PARAMS = ("weights", "onnx_model")
 ROI_SCALE = 4.0  # window side = k·sqrt(w·h); k = 4 is close to the search area of Siamese trackers
 
 
@@ -215,6 +231,7 @@ class GroupStepper:
         if index == 0:
             if init_box is None:
                 raise ToolkitError("no initial box to start tracking from")
+            check_init_box(init_box, frame.shape)
             self.previous = [init_box] * len(self.specs)
         plugins, timed, specs, modes, previous = self.plugins, self.timed, self.specs, self.modes, self.previous
         out = []
@@ -266,7 +283,11 @@ def group_specs(specs: list[RunSpec], modes: list[str]) -> list[list[RunSpec]]:
 
 # -- files -------------------------------------------------------------------------------------------
 def run_dir(results: Path, dataset: Dataset, spec: RunSpec) -> Path:
-    return Path(results) / dataset.name / spec.run_name
+    """``RESULTS/<dataset>/<run>``; a name that is not one path component is an error."""
+    if spec.name is None:  # the default run name is made of the plug-in names
+        safe_component(spec.tracker, "tracker")
+        safe_component(spec.enhancer, "enhancer")
+    return Path(results) / safe_component(dataset.name, "dataset") / safe_component(spec.run_name, "run")
 
 
 def is_finished(folder: Path, sequence: Sequence) -> bool:
@@ -281,33 +302,258 @@ def is_finished(folder: Path, sequence: Sequence) -> bool:
 
 
 def write_result(folder: Path, sequence: Sequence, result: SequenceResult) -> None:
+    safe_component(sequence.name, "sequence")
     times = "".join(f"{e!r},{t!r}\n" for e, t in zip(result.enhancer_seconds.tolist(), result.tracker_seconds.tolist()))
     atomic_write_text(folder / f"{sequence.name}_time.txt", times)
     atomic_write_text(folder / f"{sequence.name}.txt", format_boxes(result.boxes))  # the completion marker
 
 
-def write_run_metadata(folder: Path, dataset: Dataset, spec: RunSpec, mode: str) -> None:
+def write_run_metadata(folder: Path, dataset: Dataset, spec: RunSpec, mode: str,
+                       config: Optional[dict] = None) -> None:
     meta = {"tracker": spec.tracker, "enhancer": spec.enhancer, "mode": mode,
             "tracker_params": spec.tracker_params, "enhancer_params": spec.enhancer_params,
             "roi_scale": spec.roi_scale if mode == "roi" else None,
             "roi_feather": spec.roi_feather if mode == "roi" else None,
             "dataset": dataset.name, "root": str(dataset.root), "toolkit_version": __version__,
             "python": platform.python_version()}
-    atomic_write_text(folder / "run.json", json.dumps(meta, indent=2, default=str) + "\n")
+    if config is not None:
+        meta.update(config_digest=config_digest(config), config=config)
+    atomic_write_text(folder / "run.json", json.dumps(meta, indent=2, default=str, allow_nan=False) + "\n")
+
+
+#: the temporaries :func:`toolkit.io.atomic_write_bytes` leaves when killed while writing a result
+#: file or run.json (mkstemp adds 8 characters); a ``.tmp`` file of another name is not ours to delete
+_OWN_TEMPORARY = re.compile(r"\.(?:.+\.txt|run\.json)\.[A-Za-z0-9_]{8}\.tmp")
 
 
 def _remove_stale_temporaries(folder: Path) -> None:
+    """Called with the folder's lock held, so no other run is writing these right now."""
     for tmp in folder.glob(".*.tmp"):
-        tmp.unlink(missing_ok=True)
+        if _OWN_TEMPORARY.fullmatch(tmp.name) and tmp.is_file() and not tmp.is_symlink():
+            tmp.unlink(missing_ok=True)
+
+
+# -- what a run folder's boxes depend on --------------------------------------------------------------
+def content_digest(path: str | os.PathLike) -> str:
+    """sha256 of a file, or of a folder's files (names and contents, sorted; NanoTrack's two models)."""
+    path = Path(path)
+
+    def file_digest(file: Path) -> str:
+        digest = hashlib.sha256()
+        with open(file, "rb") as fh:
+            for chunk in iter(lambda: fh.read(1 << 20), b""):
+                digest.update(chunk)
+        return digest.hexdigest()
+
+    if not path.is_dir():
+        return file_digest(path)
+    digest = hashlib.sha256()
+    for file in sorted(f for f in path.iterdir() if f.is_file()):
+        digest.update(file.name.encode() + b"\0" + bytes.fromhex(file_digest(file)))
+    return digest.hexdigest()
+
+
+def run_config(dataset: Dataset, spec: RunSpec, mode: str, weights: dict[str, str],
+               device: Optional[str] = None, digests: Optional[dict] = None) -> dict:
+    """Everything that determines the boxes of a run, as JSON: files by content, not by where they lie.
+
+    ``weights``: the file or folder each plug-in loaded (explicit or its default); ``device``: the one
+    an executor gives plug-ins that take a ``device`` parameter and were given none (Ray with GPUs).
+    The toolkit's version is left out on purpose: an upgrade does not invalidate every result.
+    ``digests``: path → digest already computed in this planning (a grid shares its weights files).
+    """
+    from toolkit.registry import accepts_parameter
+
+    digests = {} if digests is None else digests
+
+    def digest_of(path) -> str:
+        if str(path) not in digests:
+            digests[str(path)] = content_digest(path)
+        return digests[str(path)]
+
+    config = {}
+    for kind, name, params in (("tracker", spec.tracker, spec.tracker_params),
+                               ("enhancer", spec.enhancer, spec.enhancer_params)):
+        recorded = {}
+        for key, value in sorted(params.items()):
+            if key == "weights":
+                continue  # recorded by content below
+            if key in FILE_PARAMS and value is not None and Path(value).exists():
+                value = {"sha256": digest_of(value)}
+            recorded[key] = value
+        if device is not None and "device" not in params and accepts_parameter(kind, name, "device") is True:
+            recorded["device"] = device
+        config[kind] = name
+        config[f"{kind}_params"] = recorded
+        config[f"{kind}_weights"] = digest_of(weights[kind]) if weights.get(kind) else None
+    config["mode"] = mode
+    config["roi_scale"] = spec.roi_scale if mode == "roi" else None
+    config["roi_feather"] = spec.roi_feather if mode == "roi" else None
+    config["dataset"] = dataset.name
+    # the data itself: another root of the same dataset holds other frames under the same names
+    config["dataset_root"] = str(Path(dataset.root).resolve()) if dataset.root is not None else None
+    return json.loads(json.dumps(config, default=str, allow_nan=False))  # as it reads back from run.json
+
+
+def config_digest(config: dict) -> str:
+    return hashlib.sha256(json.dumps(config, sort_keys=True, separators=(",", ":")).encode()).hexdigest()
+
+
+_CONFIG_WORDS = {"tracker_params": "tracker parameters", "enhancer_params": "enhancer parameters",
+                 "tracker_weights": "tracker weights", "enhancer_weights": "enhancer weights",
+                 "roi_scale": "--roi-scale", "roi_feather": "--roi-feather", "dataset_root": "dataset root"}
+
+
+def _differences(old: dict, new: dict) -> str:
+    shown = []
+    for key in new:
+        if key.startswith("roi_") and old.get("mode") != new["mode"]:
+            continue  # they apply in roi mode only: the mode says it
+        if old.get(key) != new[key]:
+            word = _CONFIG_WORDS.get(key, key)
+            if key.endswith(("_params", "_weights")) or key == "dataset_root":
+                shown.append(f"{word} differ" if word.endswith("s") else f"{word} differs")
+            else:
+                shown.append(f"{word} {old.get(key)} → {new[key]}")
+    return "; ".join(shown) or "the record differs"
+
+
+def _result_files(folder: Path) -> list[Path]:
+    return [f for f in folder.glob("*.txt") if f.is_file() or f.is_symlink()]
+
+
+def claim_run_folder(folder: Path, config: dict, force: bool) -> None:
+    """Make ``folder`` (locked by this process) belong to ``config``.
+
+    Results of another configuration, or results without a record of theirs, are refused, since
+    resuming would mix them with new ones under a run.json they do not match; with ``force`` they are
+    discarded and the run starts over.
+    """
+    results = _result_files(folder)
+    if not results:
+        return
+    old = None
+    try:
+        meta = json.loads((folder / "run.json").read_text(encoding="utf-8"))
+        if isinstance(meta, dict) and meta.get("config_digest") and isinstance(meta.get("config"), dict):
+            old = meta
+    except (OSError, ValueError):
+        pass
+    if old is not None and old["config_digest"] == config_digest(config):
+        return
+    if not force:
+        why = (f"results of another configuration ({_differences(old['config'], config)})" if old is not None else
+               "results with no record of the configuration that made them (no run.json, or one written by an "
+               "older toolkit)")
+        raise ToolkitError(f"run folder holds {why}: use --force to discard them and start over, or "
+                           f"--results/--name for another folder", folder)
+    for file in results:
+        file.unlink(missing_ok=True)
+
+
+class RunLock:
+    """An exclusive, non-blocking ``flock`` on ``<run folder>/.lock``, held while this process writes there.
+
+    The kernel drops it when the process dies (even by SIGKILL), so no stale lock is ever left behind.
+    """
+
+    def __init__(self, folder: Path):
+        self.folder, self.fd = folder, None
+        try:
+            import fcntl
+        except ImportError:  # not POSIX: no exclusion, as before
+            return
+        fd = os.open(folder / ".lock", os.O_RDWR | os.O_CREAT | getattr(os, "O_CLOEXEC", 0)
+                     | getattr(os, "O_NOFOLLOW", 0), 0o644)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            os.close(fd)
+            raise ToolkitError("another toolkit process is writing to this run folder (it holds .lock); "
+                               "wait for it to finish, or use --results/--name for another folder", folder) from None
+        self.fd = fd
+
+    def release(self) -> None:
+        if self.fd is not None:
+            os.close(self.fd)  # closing the descriptor releases the flock
+            self.fd = None
 
 
 #: read by torch, MKL, OpenBLAS and numba when they load; set before any of them is imported
 THREAD_VARIABLES = ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS", "NUMBA_NUM_THREADS")
 
 
-def _init_worker() -> None:
-    """One sequence per process: threads would only fight over the cores (torch reads these at import)."""
+def _init_worker(parent: Optional[int] = None) -> None:
+    """One sequence per process: threads would only fight over the cores (torch reads these at import).
+
+    With ``parent`` (the runner's pid) the worker dies with it: killed (even by SIGKILL) or gone, it
+    leaves no orphan computing on. Ctrl-C reaches the whole process group; the parent alone handles it
+    and stops the workers, so they ignore SIGINT.
+    """
     set_thread_count(1)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    if parent is not None:
+        _die_with_parent(parent)
+
+
+PR_SET_PDEATHSIG = 1  # <linux/prctl.h>
+PARENT_POLL_SECONDS = 0.5
+
+
+def _die_with_parent(parent: int) -> None:
+    """Linux: the kernel sends SIGKILL when the parent dies (prctl PR_SET_PDEATHSIG); elsewhere, and as a
+    fallback, a thread polls the parent pid."""
+    if sys.platform.startswith("linux"):
+        try:
+            import ctypes
+
+            libc = ctypes.CDLL(None, use_errno=True)
+            libc.prctl(PR_SET_PDEATHSIG, int(signal.SIGKILL), 0, 0, 0)
+        except (OSError, AttributeError):
+            pass
+    if os.getppid() != parent:  # died before prctl took effect
+        os._exit(1)
+    threading.Thread(target=_watch_parent, args=(parent,), name="toolkit-parent-watch", daemon=True).start()
+
+
+def _watch_parent(parent: int) -> None:
+    while os.getppid() == parent:
+        time.sleep(PARENT_POLL_SECONDS)
+    os._exit(1)
+
+
+class Interrupted(KeyboardInterrupt):
+    """A run stopped by a signal; finished sequences are written, nothing partial is left."""
+
+    def __init__(self, signum: int):
+        self.signum = signum
+        self.signame = signal.Signals(signum).name
+        super().__init__(self.signame)
+
+
+@contextlib.contextmanager
+def stop_on_signals(signums=(signal.SIGTERM, signal.SIGHUP)):
+    """Turn ``signums`` into :class:`Interrupted` in the main thread, so a run unwinds as on Ctrl-C:
+    the pool's workers are stopped, a result being written is removed whole (atomic writes), and
+    locks are released. Only the first signal interrupts; later ones, during that cleanup, are ignored.
+    Does nothing outside the main thread (signal handlers can only be set there)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    fired = []
+
+    def handler(signum, frame):
+        if fired:
+            return
+        fired.append(signum)
+        raise Interrupted(signum)
+
+    previous = {s: signal.signal(s, handler) for s in signums}
+    try:
+        yield
+    finally:
+        for s, h in previous.items():
+            signal.signal(s, h)
 
 
 def set_thread_count(threads: int) -> None:
@@ -384,6 +630,13 @@ class Plan:
     #: run name → {"tracker"/"enhancer": the weights file or folder the plug-in loaded}, explicit or
     #: found by default; an executor without a shared file system ships these to its workers
     weights: dict[str, dict[str, str]]
+    #: the run folders' locks, held from planning until :meth:`close` (``run`` calls it at the end)
+    locks: list[RunLock] = field(default_factory=list)
+
+    def close(self) -> None:
+        for lock in self.locks:
+            lock.release()
+        self.locks = []
 
     @property
     def jobs(self) -> list[Job]:
@@ -406,11 +659,19 @@ def _loaded_weights(plugin, params: dict) -> Optional[str]:
 
 
 def plan_run(dataset: Dataset, specs: list[RunSpec], results: Path, force: bool = False, workers: int = 1,
-             progress: bool = True) -> Plan:
-    """Check every spec, prepare the frames, write run.json, and list the jobs still to do."""
+             progress: bool = True, device: Optional[str] = None) -> Plan:
+    """Check every spec, lock and claim the run folders, write run.json, prepare the frames, and list the
+    jobs still to do. The returned plan holds the folders' locks until its :meth:`Plan.close`.
+
+    ``force``: re-run finished sequences, and discard results of another configuration (else an error).
+    ``device``: what the executor gives plug-ins with a ``device`` parameter left unset (see run_config).
+    """
     names = [s.run_name for s in specs]
     if len(set(names)) != len(names):
         raise ToolkitError(f"two runs would write to the same folder: {names}")
+    for sequence in dataset:
+        safe_component(sequence.name, "sequence")
+    targets = {spec.run_name: run_dir(results, dataset, spec) for spec in specs}
     modes, weights = {}, {}
     for spec in specs:  # fail fast, before any work, on unknown names, bad parameters or an impossible mode
         tracker, enhancer, mode = build_plugins(spec)
@@ -418,23 +679,33 @@ def plan_run(dataset: Dataset, specs: list[RunSpec], results: Path, force: bool 
         found = {"tracker": _loaded_weights(tracker, spec.tracker_params),
                  "enhancer": _loaded_weights(enhancer, spec.enhancer_params)}
         weights[spec.run_name] = {kind: path for kind, path in found.items() if path}
-    dataset.prepare(workers=workers, progress=progress)
-    folders, groups, skipped = {}, [], 0
-    for group in group_specs(specs, [modes[s.run_name] for s in specs]):
-        for spec in group:
-            folder = run_dir(results, dataset, spec)
+    locks, digests = [], {}
+    try:
+        for spec in specs:  # before rendering, so a refused folder is refused at once
+            folder = targets[spec.run_name]
             folder.mkdir(parents=True, exist_ok=True)
+            locks.append(RunLock(folder))
+            config = run_config(dataset, spec, modes[spec.run_name], weights[spec.run_name], device, digests)
+            claim_run_folder(folder, config, force)
             _remove_stale_temporaries(folder)
-            write_run_metadata(folder, dataset, spec, modes[spec.run_name])
-            folders[spec.run_name] = folder
-        jobs = []
-        for sequence in dataset:
-            pending = [spec for spec in group if force or not is_finished(folders[spec.run_name], sequence)]
-            skipped += len(group) - len(pending)
-            if pending:
-                jobs.append(Job(sequence, pending))
-        groups.append((group, jobs))
-    return Plan(dataset, list(specs), modes, folders, groups, skipped, weights)
+            write_run_metadata(folder, dataset, spec, modes[spec.run_name], config)
+        dataset.prepare(workers=workers, progress=progress)
+        folders, groups, skipped = {}, [], 0
+        for group in group_specs(specs, [modes[s.run_name] for s in specs]):
+            for spec in group:
+                folders[spec.run_name] = targets[spec.run_name]
+            jobs = []
+            for sequence in dataset:
+                pending = [spec for spec in group if force or not is_finished(folders[spec.run_name], sequence)]
+                skipped += len(group) - len(pending)
+                if pending:
+                    jobs.append(Job(sequence, pending))
+            groups.append((group, jobs))
+    except BaseException:
+        for lock in locks:
+            lock.release()
+        raise
+    return Plan(dataset, list(specs), modes, folders, groups, skipped, weights, locks)
 
 
 # -- accounting --------------------------------------------------------------------------------------
@@ -526,7 +797,7 @@ def run(dataset: Dataset, specs: list[RunSpec], results: Path, workers: int = 1,
     start = time.perf_counter()
     executor = executor if executor is not None else LocalExecutor(workers)
     plan = plan_run(dataset, specs, results, force=force, workers=getattr(executor, "workers", workers),
-                    progress=progress)
+                    progress=progress, device=getattr(executor, "device", None))
     done = []
 
     def on_done(job: Job, outputs: list[SequenceResult]) -> None:
@@ -534,7 +805,10 @@ def run(dataset: Dataset, specs: list[RunSpec], results: Path, workers: int = 1,
             write_result(plan.folders[spec.run_name], job.sequence, result)
         done.append(job)
 
-    failures = executor.execute(plan, on_done, progress)
+    try:
+        failures = executor.execute(plan, on_done, progress)
+    finally:
+        plan.close()
     summary = RunSummary(executor.describe, done=sum(len(job.specs) for job in done), skipped=plan.skipped,
                          failed=sum(len(f.runs) for f in failures), frames=sum(job.frames for job in done),
                          seconds=time.perf_counter() - start, failures=list(failures))
@@ -548,18 +822,35 @@ def run(dataset: Dataset, specs: list[RunSpec], results: Path, workers: int = 1,
 def _run_parallel(jobs: list[Job], workers: int, on_done, bar) -> None:
     # spawn, not fork: torch and OpenCV thread pools do not survive a fork reliably
     context = multiprocessing.get_context("spawn")
-    with ProcessPoolExecutor(max_workers=min(workers, len(jobs) or 1), mp_context=context,
-                             initializer=_init_worker) as pool:
+    pool = ProcessPoolExecutor(max_workers=min(workers, len(jobs) or 1), mp_context=context,
+                               initializer=_init_worker, initargs=(os.getpid(),))
+    finished = False
+    try:
         pending_jobs = {pool.submit(_job, job.specs, job.sequence): job for job in jobs}
-        try:
-            while pending_jobs:
-                done, _ = wait(pending_jobs, return_when=FIRST_COMPLETED)
-                for future in done:
-                    job = pending_jobs.pop(future)
-                    _, outputs = future.result()
-                    on_done(job, outputs)
-                    bar.update(job.frames)
-        except BaseException:
-            for future in pending_jobs:
-                future.cancel()
-            raise
+        while pending_jobs:
+            done, _ = wait(pending_jobs, return_when=FIRST_COMPLETED)
+            for future in done:
+                job = pending_jobs.pop(future)
+                _, outputs = future.result()
+                on_done(job, outputs)
+                bar.update(job.frames)
+        finished = True
+    finally:
+        if finished:
+            pool.shutdown(wait=True)
+        else:  # interrupted or failed: the jobs still running are dropped, not waited for
+            _stop_workers(pool)
+
+
+def _stop_workers(pool: ProcessPoolExecutor, grace: float = 2.0) -> None:
+    processes = list((getattr(pool, "_processes", None) or {}).values())  # no public handle before 3.14
+    pool.shutdown(wait=False, cancel_futures=True)
+    for process in processes:
+        if process.is_alive():
+            process.terminate()
+    deadline = time.monotonic() + grace
+    for process in processes:
+        process.join(max(0.0, deadline - time.monotonic()))
+        if process.is_alive():
+            process.kill()
+            process.join(1.0)
