@@ -57,6 +57,8 @@ class Registry:
         """Register ``factory`` under ``name``; usable as ``@registry.register("name")``."""
         if not isinstance(name, str) or not name or name != name.strip().lower():
             raise ToolkitError(f"{self.kind} name must be a non-empty lower-case string, got {name!r}")
+        if any(c in name for c in '/\\\0') or name.strip(".") == "" or not name.isprintable():
+            raise ToolkitError(f"{self.kind} name {name!r} cannot be a file name (run folders are named after it)")
 
         def decorator(obj: Callable[..., Any]) -> Callable[..., Any]:
             where = source or self._loading_source or ("builtin" if self._is_builtin(obj) else "user")

@@ -102,8 +102,12 @@ def check_sequence_name_dotdot(c: Ctx):
 def check_plugin_name_dotdot(c: Ctx):
     from trackers.opencv import KCFTracker
 
+    from toolkit.registry import Entry
+
     name = "../../../escaped_tracker"
-    TRACKERS.register(name, KCFTracker)
+    with pytest.raises(ToolkitError, match="cannot be a file name"):  # refused at registration
+        TRACKERS.register(name, KCFTracker)
+    TRACKERS._entries[name] = Entry(name, KCFTracker, "user")  # and by the runner, however it got in
     try:
         with pytest.raises(ToolkitError, match=r"tracker name '\.\./\.\./\.\./escaped_tracker'"):
             run(c.small, [RunSpec(name)], c.tmp / "r" / "results", progress=False)

@@ -38,6 +38,12 @@ def test_duplicate_name_is_an_error():
         registry.register("a", lambda: 2)
 
 
+@pytest.mark.parametrize("name", ["../../x", "a/b", "a\\b", "..", "tab\tname"])
+def test_names_that_cannot_be_file_names_are_refused(name):
+    with pytest.raises(ToolkitError, match="cannot be a file name"):
+        Registry("widget").register(name, lambda: 1)
+
+
 def test_unknown_name_suggests_closest_in_one_line():
     with pytest.raises(UnknownNameError) as info:
         create_tracker("csrtt")
