@@ -320,7 +320,7 @@ class BatchSchedule:
 def read_checkpoint(path: Path) -> dict:
     """A training checkpoint written by :func:`train` (weights-only load: no pickled code runs); a
     truncated, empty, foreign or incomplete file is a one-line error, never a traceback."""
-    from enhancers.learned import check_weight_values, load_failure
+    from toolkit.core.weights import check_weight_values, load_failure
 
     try:
         state = torch.load(path, map_location="cpu", weights_only=True)
@@ -380,7 +380,7 @@ def train(config: TrainConfig, resume: bool = False, progress: bool = True) -> d
 
     model = recipe.model_class()
     if config.init:
-        from enhancers.learned import load_weights
+        from toolkit.core.weights import load_weights
 
         load_weights(model, config.init)
     else:

@@ -31,12 +31,13 @@ from typing import Optional
 
 import numpy as np
 
+from toolkit.core.paths import SHARED_REFERENCE
 from toolkit.errors import ToolkitError
 from toolkit.registry import register_tracker
 from trackers.siamese import WEIGHTS_ENV, SiameseConfig, SiameseTracker, hanning_window, softmax_foreground
 
 BACKBONE, HEAD = "nanotrack_backbone_sim.onnx", "nanotrack_head_sim.onnx"
-SHARED_MODELS = Path(__file__).resolve().parents[2] / "shared" / "reference" / "nanotrack"
+SHARED_MODELS = SHARED_REFERENCE / "nanotrack"
 RELEASE = "https://github.com/HonglinChu/SiamTrackers/tree/master/NanoTrack/models/nanotrackv2"
 STRIDE, SCORE_SIZE = 16, 16
 

@@ -343,8 +343,8 @@ class TorchSiameseTracker(SiameseTracker):
 
 def load_torch_model(model, tracker: str, weights: Optional[str], hint: str):
     """Build-time checkpoint loading for the torch trackers: strict keys, ``{'state_dict'}`` or bare,
-    optional ``module.`` prefix, any float dtype into float32 (``enhancers.learned.load_weights``)."""
-    from enhancers.learned import load_weights
+    optional ``module.`` prefix, any float dtype into float32 (``toolkit.core.weights.load_weights``)."""
+    from toolkit.core.weights import load_weights
 
     path = find_weights(weights)
     if path is None:

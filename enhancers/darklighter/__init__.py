@@ -11,7 +11,9 @@ from pathlib import Path
 from typing import Optional
 
 from enhancers.darklighter.model import MENet
-from enhancers.learned import SHARED_REFERENCE, LearnedEnhancer, find_weights
+from enhancers.learned import LearnedEnhancer
+from toolkit.core.paths import SHARED_REFERENCE
+from toolkit.core.weights import find_weights
 from toolkit.registry import register_enhancer
 
 __all__ = ["DarkLighter", "MENet"]

@@ -36,7 +36,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from enhancers.learned import check_weight_values, load_failure
+from toolkit.core.weights import check_weight_values, load_failure
 from toolkit.errors import ToolkitError
 
 #: loss weights of ``lowlight_train.py`` (what the released Epoch193.pth was trained with)

@@ -17,7 +17,9 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from enhancers.learned import SHARED_REFERENCE, LearnedEnhancer, apply_upsampled_maps, find_weights
+from enhancers.learned import LearnedEnhancer, apply_upsampled_maps
+from toolkit.core.paths import SHARED_REFERENCE
+from toolkit.core.weights import find_weights
 from toolkit.registry import register_enhancer
 
 ITERATIONS = 8

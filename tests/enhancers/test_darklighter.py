@@ -9,7 +9,8 @@ import torch
 
 from enhancers.darklighter import DarkLighter
 from enhancers.darklighter.model import MENet
-from enhancers.learned import DEAD_WEIGHT, FastConvGraph, load_weights, to_network_input
+from enhancers.learned import DEAD_WEIGHT, FastConvGraph, to_network_input
+from toolkit.core.weights import load_weights
 from tests.conftest import shared_path
 from toolkit.cli import main
 from toolkit.errors import ToolkitError

@@ -13,7 +13,8 @@ import pytest
 import torch
 
 from enhancers.darklighter.model import MENet
-from enhancers.learned import load_weights, to_network_input
+from enhancers.learned import to_network_input
+from toolkit.core.weights import load_weights
 from enhancers.zerodce import DCENet
 from tests.conftest import shared_path
 from toolkit.cli import main

@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 import torch
 
-from enhancers.learned import DEAD_WEIGHT, load_weights, to_network_input
+from enhancers.learned import DEAD_WEIGHT, to_network_input
+from toolkit.core.weights import load_weights
 from enhancers.zerodce import DCENet, ZeroDCE
 from tests.conftest import shared_path
 

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 import torch
 
-from enhancers.learned import load_weights
+from toolkit.core.weights import load_weights
 from tests.conftest import shared_path
 from toolkit.cli import main
 from toolkit.errors import ToolkitError
