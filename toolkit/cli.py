@@ -610,7 +610,9 @@ def cmd_compare(args) -> int:
     result = compare(reports, args.runs, baseline=args.baseline, reference=args.reference, metric=args.metric)
     print(to_markdown(result))
     if args.out:
-        paths = write_comparison(result, args.out)
+        from toolkit.plots import comparison_chart
+
+        paths = write_comparison(result, args.out) + comparison_chart(result, args.out / "compare")
         print(f"written: {', '.join(str(p) for p in paths)}")
     return 0
 
@@ -728,8 +730,8 @@ def cmd_export(args) -> int:
     path = export_onnx(enhancer, args.out, None if args.dynamic_size else args.size, args.opset)
     size = "dynamic batch×3×H×W" if args.dynamic_size else f"1×3×{args.size[0]}×{args.size[1]}"
     print(f"{path}: {path.stat().st_size / 1024:.0f} KiB, opset {args.opset}, input image {size}, outputs "
-          f"{', '.join(output_names(enhancer))}; weights {enhancer.weights} ({enhancer.flushed_weights} denormals "
-          f"flushed, {enhancer.fast.macs_per_pixel:,} of {enhancer.fast.full_macs_per_pixel:,} MAC/px after pruning)")
+          f"{', '.join(output_names(enhancer))}; weights {enhancer.weights} ({enhancer.flushed_weights} weights "
+          f"|w| < 1e-30 flushed, {enhancer.fast.macs_per_pixel:,} of {enhancer.fast.full_macs_per_pixel:,} MAC/px after pruning)")
     return 0
 
 

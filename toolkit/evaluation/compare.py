@@ -240,14 +240,13 @@ def to_markdown(result: dict) -> str:
 
 
 def write_comparison(result: dict, out: Path) -> list[Path]:
-    """``compare.json``, ``compare.md``, ``compare.csv`` and the forest plot ``compare.png``/``.pdf``
-    under ``out``, each written atomically."""
+    """``compare.json``, ``compare.md`` and ``compare.csv`` under ``out``, each written atomically
+    (the forest plot is drawn by the command: scoring never imports drawing)."""
     from toolkit.io import atomic_write_json, atomic_write_text
-    from toolkit.plots import comparison_chart
 
     out = Path(out)
     paths = [out / "compare.json", out / "compare.md", out / "compare.csv"]
     atomic_write_json(paths[0], result, indent=1)
     atomic_write_text(paths[1], to_markdown(result))
     atomic_write_text(paths[2], comparison_table(result).to_csv(index=False, float_format="%.6f"))
-    return paths + comparison_chart(result, out / "compare")
+    return paths
