@@ -423,7 +423,7 @@ def load_dataset(name: str, root: Optional[Path], seed: Optional[int] = None):
 def _accepts(kind: str, name: str, param: str) -> bool:
     from toolkit.registry import accepts_parameter
 
-    return accepts_parameter(kind, name, param) is not False  # unreadable signature: let the factory decide
+    return accepts_parameter(kind, name, param, unreadable=True)  # pass it and let the factory decide
 
 
 def _weights_param(kind: str, name: str, path: Optional[Path]) -> dict:
@@ -453,7 +453,7 @@ def _map_size_param(name: str, size: Optional[int], explicit: bool = True) -> di
         return {}
     from toolkit.registry import accepts_parameter
 
-    if accepts_parameter("enhancer", name, "map_size") is True:
+    if accepts_parameter("enhancer", name, "map_size", unreadable=False):
         return {"map_size": size or None}
     if explicit:
         raise ToolkitError(f"enhancer {name} estimates no maps: --map-size does not apply")

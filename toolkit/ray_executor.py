@@ -29,6 +29,7 @@ from typing import Callable, Optional
 import numpy as np
 
 from toolkit.errors import ToolkitError
+from toolkit.registry import accepts_parameter
 from toolkit.runner import FILE_PARAMS, THREAD_VARIABLES, Job, JobFailure, Plan, RunSpec, SequenceResult
 
 INSTALL_HINT = 'pip install ".[ray]"'
@@ -172,12 +173,6 @@ class TaskError:
     message: str
 
 
-def _accepts(kind: str, name: str, param: str) -> bool:
-    from toolkit.registry import accepts_parameter
-
-    return accepts_parameter(kind, name, param) is True  # unreadable signature: add nothing
-
-
 def _user_plugins(specs: list[RunSpec]) -> list[tuple[str, str, Callable]]:
     """Plug-ins registered in this process at run time: a worker cannot discover them, so they travel."""
     from toolkit.registry import ENHANCERS, TRACKERS
@@ -228,7 +223,7 @@ def run_task(specs: list[RunSpec], name: str, ground_truth: np.ndarray, encoded:
             if use_cuda:  # the task holds GPUs: learned plug-ins with a device parameter use them
                 for attribute, kind, plugin in (("tracker_params", "tracker", spec.tracker),
                                                 ("enhancer_params", "enhancer", spec.enhancer)):
-                    if "device" not in params[attribute] and _accepts(kind, plugin, "device"):
+                    if "device" not in params[attribute] and accepts_parameter(kind, plugin, "device", unreadable=False):
                         params[attribute]["device"] = "cuda"
             local_specs.append(dataclasses.replace(spec, **params))
         return track_sequence_group(local_specs, ShippedSequence(name, ground_truth, encoded, frame_names))
@@ -348,7 +343,7 @@ class RayExecutor:
                 params = getattr(spec, attribute)
                 for key in FILE_PARAMS:
                     path = params.get(key)
-                    if path is None and key == "weights" and _accepts(kind, plugin, "weights"):
+                    if path is None and key == "weights" and accepts_parameter(kind, plugin, "weights", unreadable=False):
                         path = plan.weights.get(spec.run_name, {}).get(kind)  # found by default on the driver
                     if path is not None:
                         if str(path) not in shipped:

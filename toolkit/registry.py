@@ -201,11 +201,12 @@ def create_dataset(name: str, **kwargs: Any):
     return DATASETS.create(name, **kwargs)
 
 
-def accepts_parameter(kind: str, name: str, param: str) -> Optional[bool]:
+def accepts_parameter(kind: str, name: str, param: str, unreadable: bool) -> bool:
     """Whether plug-in ``name`` of ``kind`` ("tracker", "enhancer" or "dataset") takes keyword
-    ``param``; None when its factory's signature cannot be read."""
+    ``param``; ``unreadable`` when its factory's signature cannot be read (a builtin): the caller
+    says whether to pass the parameter and let the factory decide, or to leave it out."""
     registry = {"tracker": TRACKERS, "enhancer": ENHANCERS, "dataset": DATASETS}[kind]
     try:
         return param in inspect.signature(registry.get(name).factory).parameters
     except (TypeError, ValueError):
-        return None
+        return unreadable

@@ -381,7 +381,7 @@ def run_config(dataset: Dataset, spec: RunSpec, mode: str, weights: dict[str, st
             if key in FILE_PARAMS and value is not None and Path(value).exists():
                 value = {"sha256": digest_of(value)}
             recorded[key] = value
-        if device is not None and "device" not in params and accepts_parameter(kind, name, "device") is True:
+        if device is not None and "device" not in params and accepts_parameter(kind, name, "device", unreadable=False):
             recorded["device"] = device
         config[kind] = name
         config[f"{kind}_params"] = recorded
@@ -586,11 +586,6 @@ def _set_numba_threads(threads: int) -> None:
 
 def _job(specs: list[RunSpec], sequence: Sequence) -> tuple[str, list[SequenceResult]]:
     return sequence.name, track_sequence_group(specs, sequence)
-
-
-def check_spec(spec: RunSpec) -> str:
-    """Fail fast, before any work, on unknown names, bad parameters or an impossible mode."""
-    return build_plugins(spec)[2]
 
 
 # -- planning ----------------------------------------------------------------------------------------

@@ -218,8 +218,9 @@ def to_markdown(result: dict) -> str:
     headers = ["reports", "run", "seqs", "baseline", "mean", "gain [95 %]", "better/worse"]
     if with_reference:
         headers += ["reference", "reference gain [95 %]", "minus reference [95 %]", "share of reference gain [95 %]"]
-    lines = [f"{result['metric']}, paired over sequences ({result['method']}, {result['resamples']} resamples)", "",
-             "| " + " | ".join(headers) + " |", "|" + "|".join("---" for _ in headers) + "|"]
+    from toolkit.evaluation.tables import markdown_table
+
+    rows = []
     for row in result["rows"]:
         cells = [row["reports"], row["run"], str(row["sequences"]), _fmt(row["baseline_mean"], False),
                  _fmt(row["mean"], False), f"{_fmt(row['gain'])} {_interval_text(row['gain_ci95'])}",
@@ -235,8 +236,9 @@ def to_markdown(result: dict) -> str:
             cells += [_fmt(row["reference_mean"], False),
                       f"{_fmt(row['reference_gain'])} {_interval_text(row['reference_gain_ci95'])}",
                       f"{_fmt(row['minus_reference'])} {_interval_text(row['minus_reference_ci95'])}", share_text]
-        lines.append("| " + " | ".join(cells) + " |")
-    return "\n".join(lines) + "\n"
+        rows.append(cells)
+    title = f"{result['metric']}, paired over sequences ({result['method']}, {result['resamples']} resamples)"
+    return f"{title}\n\n" + markdown_table(headers, rows)
 
 
 def write_comparison(result: dict, out: Path) -> list[Path]:

@@ -73,10 +73,17 @@ def attributes_table(report: dict) -> pd.DataFrame:
     return pd.DataFrame(rows, columns=columns)
 
 
-def to_markdown(frame: pd.DataFrame) -> str:
-    """GitHub Markdown (no `tabulate` dependency): 3 decimals for scores, 2 with sign for % columns."""
-    headers = list(frame.columns)
+def markdown_table(headers: list[str], rows: list[list[str]]) -> str:
+    """A GitHub Markdown table of already formatted cells (no `tabulate` dependency)."""
     lines = ["| " + " | ".join(headers) + " |", "|" + "|".join("---" for _ in headers) + "|"]
+    lines += ["| " + " | ".join(cells) + " |" for cells in rows]
+    return "\n".join(lines) + "\n"
+
+
+def to_markdown(frame: pd.DataFrame) -> str:
+    """``frame`` as Markdown: 3 decimals for scores, 2 with sign for % columns."""
+    headers = list(frame.columns)
+    rows = []
     for _, row in frame.iterrows():
         cells = []
         for col in headers:
@@ -89,8 +96,8 @@ def to_markdown(frame: pd.DataFrame) -> str:
                              f"{value:.1f}" if col in ("fps", "enhancer_ms", "tracker_ms") else f"{value:.3f}")
             else:
                 cells.append(str(value))
-        lines.append("| " + " | ".join(cells) + " |")
-    return "\n".join(lines) + "\n"
+        rows.append(cells)
+    return markdown_table(headers, rows)
 
 
 def write_tables(report: dict, out: Path) -> dict[str, pd.DataFrame]:
