@@ -16,7 +16,7 @@ import inspect
 import sys
 from dataclasses import dataclass
 from importlib import metadata
-from typing import Any, Callable, Iterator, Optional
+from typing import Any, Callable, Iterator
 
 from toolkit.errors import DuplicateNameError, ToolkitError, UnknownNameError
 

@@ -43,7 +43,7 @@ from torch import nn
 
 from datasets.base import IMAGE_EXTENSIONS, read_image
 from toolkit.errors import ToolkitError
-from toolkit.io import atomic_write_bytes, atomic_write_json, atomic_write_text
+from toolkit.io import atomic_write_bytes, atomic_write_json
 
 #: the authors' settings (DarkLighter ``lowlight_train.py``; Zero-DCE's uses batch 8): used on CUDA
 AUTHORS_DEFAULTS = {"batch": 32, "crop": 256}

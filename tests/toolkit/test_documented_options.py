@@ -20,8 +20,7 @@ import pytest
 
 import tests.conftest as conftest
 from tests.conftest import REPO, require_module, shared_path
-from tests.toolkit.evaluation.test_compare import BASE, OURS, REF, fake_report
-from tests.toolkit.evaluation.test_report import make_root, write_run
+from tests.toolkit.evaluation.helpers import BASE, OURS, REF, fake_report, make_root, write_run
 from toolkit.cli import build_parser, main
 from toolkit.errors import ToolkitError
 from toolkit.io import read_boxes

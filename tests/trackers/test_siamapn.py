@@ -9,7 +9,7 @@ import pytest
 import torch
 
 from tests.conftest import shared_path
-from tests.trackers.test_siamese import assert_golden, golden_run
+from tests.trackers.helpers import assert_golden, golden_run
 from toolkit.errors import ToolkitError
 from toolkit.registry import TRACKERS, create_tracker
 

@@ -9,28 +9,12 @@ import numpy as np
 import pytest
 from scipy.stats import bootstrap
 
-from tests.toolkit.evaluation.test_report import make_root, write_run
+from tests.toolkit.evaluation.helpers import BASE, OURS, REF, fake_report, make_root, write_run
 from toolkit.cli import main
 from toolkit.errors import ToolkitError
 from toolkit.evaluation.compare import POOLED, compare, mean_interval
 from toolkit.evaluation.report import evaluate
 from toolkit.registry import create_dataset
-
-
-def fake_report(scores: dict[str, list[float]], name="synthdark", root="/data/v1_seed2", tracker="csrt") -> dict:
-    """A report holding only what compare reads: per-sequence success AUC of each run."""
-    runs = {}
-    for run, values in scores.items():
-        enhancer = run.split("_", 1)[1]
-        runs[run] = {"tracker": tracker, "enhancer": enhancer,
-                     "per_sequence": {f"seq{i:02d}": {"success_auc": v, "precision_20px": v / 2,
-                                                     "norm_precision_0.20": v / 3} for i, v in enumerate(values)}}
-    return {"dataset": {"name": name, "root": root}, "runs": runs}
-
-
-BASE = [0.30, 0.50, 0.40, 0.60, 0.20, 0.45]
-REF = [0.40, 0.62, 0.47, 0.70, 0.33, 0.52]   # gains 0.10 0.12 0.07 0.10 0.13 0.07: clearly above 0
-OURS = [0.36, 0.58, 0.42, 0.68, 0.26, 0.50]  # gains 0.06 0.08 0.02 0.08 0.06 0.05
 
 
 def test_hand_computed_differences_and_share():

@@ -2,34 +2,18 @@
 
 from __future__ import annotations
 
-import json
 import shutil
 
 import numpy as np
 import pytest
 
 from tests.conftest import shared_path
+from tests.toolkit.evaluation.helpers import make_root, write_run
 from toolkit.cli import main
 from toolkit.errors import ToolkitError
 from toolkit.evaluation.report import evaluate, paired_gain_interval
 from toolkit.evaluation.tables import gains_table
 from toolkit.registry import create_dataset
-
-
-def make_root(tmp_path, gts: dict, attributes=None):
-    root = tmp_path / "data"
-    (root / "anno").mkdir(parents=True)
-    for seq, gt in gts.items():
-        np.savetxt(root / "anno" / f"{seq}.txt", gt, delimiter=",", fmt="%.6g")
-    if attributes:
-        (root / "attributes.json").write_text(json.dumps(attributes))
-    return root
-
-
-def write_run(runs, name, boxes: dict, sep=","):
-    (runs / name).mkdir(parents=True, exist_ok=True)
-    for seq, b in boxes.items():
-        np.savetxt(runs / name / f"{seq}.txt", b, delimiter=sep, fmt="%.6g")
 
 
 @pytest.fixture
