@@ -32,7 +32,7 @@ import platform
 import shlex
 import time
 from concurrent.futures import ThreadPoolExecutor
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Callable, Optional
 
@@ -365,6 +365,15 @@ def _mean_terms(history: list[dict], last: int) -> dict:
 
 # --- the loop ------------------------------------------------------------------------------------
 
+@dataclass
+class TrainingState:
+    """What a checkpoint holds and resuming restores: step counter, loss history, training seconds."""
+
+    step: int = 0
+    history: list = field(default_factory=list)
+    elapsed: float = 0.0
+
+
 def train(config: TrainConfig, resume: bool = False, progress: bool = True) -> dict:
     """Train ``config.model``; write ``config.out`` (weights) and its model card; return the card."""
     defaults_used = config.batch is None or config.crop is None
@@ -389,48 +398,68 @@ def train(config: TrainConfig, resume: bool = False, progress: bool = True) -> d
     loss_fn = recipe.make_loss(config).to(device)
     optimiser = torch.optim.Adam(model.parameters(), lr=config.lr, weight_decay=config.weight_decay)
 
-    step, history, elapsed = 0, [], 0.0
     ckpt = checkpoint_path(config.out)
+    defining = run_defining(config, data)
+    state = TrainingState()
+    if resume and ckpt.is_file():
+        state = resume_from(ckpt, defining, model, optimiser)
+    fit(config, model, loss_fn, optimiser, schedule, total_steps, state, device, progress,
+        save=lambda: save_torch(ckpt, {"format": CHECKPOINT_FORMAT, "step": state.step, "model": model.state_dict(),
+                                       "optimizer": optimiser.state_dict(), "history": state.history,
+                                       "elapsed_s": state.elapsed, "defining": defining}))
+    weights = {k: v.detach().cpu().float().contiguous() for k, v in model.state_dict().items()}
+    blob = save_torch(Path(config.out), weights)
+    card = model_card(config, data, schedule, loss_fn, state, blob, defaults_used)
+    atomic_write_json(card_path(config.out), card, indent=2)
+    return card
+
+
+def run_defining(config: TrainConfig, data: "TrainingImages") -> dict:
+    """Everything a resumed run must share with its checkpoint (else it would be another run)."""
     defining = {k: getattr(config, k) for k in TrainConfig.RUN_DEFINING}
     defining["data"] = data.describe()["files_sha256"]
     defining["exposure_factors"] = [float(f) for f in config.exposure_factors] if config.synthesize_exposures else None
     defining["exposure_lamps"] = config.exposure_lamps if config.synthesize_exposures else 0
-    if resume and ckpt.is_file():
-        state = read_checkpoint(ckpt)
-        saved = dict(state["defining"])
-        if "exposure_factors" not in saved:  # checkpoints from before the option: the default stack
-            saved["exposure_factors"] = [float(f) for f in EXPOSURE_FACTORS] if saved.get("synthesize_exposures") else None
-        saved.setdefault("exposure_lamps", 0)  # and from before --exposure-lamps: lamp-free
-        changed = sorted(k for k in defining if saved.get(k) != defining[k])
-        if changed:
-            raise ToolkitError("cannot resume: the run differs from its checkpoint in "
-                               + ", ".join(f"{k} ({saved.get(k)!r} → {defining[k]!r})" for k in changed), ckpt)
-        try:
-            model.load_state_dict(state["model"])
-            optimiser.load_state_dict(state["optimizer"])
-        except (RuntimeError, ValueError, KeyError, TypeError) as exc:
-            first = str(exc).strip().splitlines()[0][:200] if str(exc).strip() else type(exc).__name__
-            raise ToolkitError(f"cannot resume: the checkpoint does not fit the model ({first})", ckpt) from None
-        step, history, elapsed = state["step"], state["history"], state["elapsed_s"]
+    return defining
 
-    def save_checkpoint() -> None:
-        save_torch(ckpt, {"format": CHECKPOINT_FORMAT, "step": step, "model": model.state_dict(),
-                          "optimizer": optimiser.state_dict(), "history": history, "elapsed_s": elapsed,
-                          "defining": defining})
 
+def resume_from(ckpt: Path, defining: dict, model: nn.Module, optimiser) -> TrainingState:
+    """Restore model, optimiser and counters from ``ckpt``; a run that differs is a one-line error."""
+    state = read_checkpoint(ckpt)
+    saved = dict(state["defining"])
+    if "exposure_factors" not in saved:  # checkpoints from before the option: the default stack
+        saved["exposure_factors"] = [float(f) for f in EXPOSURE_FACTORS] if saved.get("synthesize_exposures") else None
+    saved.setdefault("exposure_lamps", 0)  # and from before --exposure-lamps: lamp-free
+    changed = sorted(k for k in defining if saved.get(k) != defining[k])
+    if changed:
+        raise ToolkitError("cannot resume: the run differs from its checkpoint in "
+                           + ", ".join(f"{k} ({saved.get(k)!r} → {defining[k]!r})" for k in changed), ckpt)
+    try:
+        model.load_state_dict(state["model"])
+        optimiser.load_state_dict(state["optimizer"])
+    except (RuntimeError, ValueError, KeyError, TypeError) as exc:
+        first = str(exc).strip().splitlines()[0][:200] if str(exc).strip() else type(exc).__name__
+        raise ToolkitError(f"cannot resume: the checkpoint does not fit the model ({first})", ckpt) from None
+    return TrainingState(state["step"], state["history"], state["elapsed_s"])
+
+
+def fit(config: TrainConfig, model: nn.Module, loss_fn, optimiser, schedule: "BatchSchedule", total_steps: int,
+        state: TrainingState, device, progress: bool, save: Callable[[], object]) -> None:
+    """Optimise from ``state.step`` to ``total_steps``, updating ``state``; ``save()`` writes the
+    checkpoint every ``config.checkpoint_every`` steps, at the end and on Ctrl-C."""
     from tqdm import tqdm
 
-    bar = tqdm(total=total_steps, initial=step, desc=f"train {config.model}", unit="step",
+    bar = tqdm(total=total_steps, initial=state.step, desc=f"train {config.model}", unit="step",
                disable=None if progress else True, dynamic_ncols=True)
     # the next batch is prepared on a thread while this one trains (cv2, numba and the camera model
     # release the GIL); batches depend only on their step, so this changes no result
     pool = ThreadPoolExecutor(1)
-    pending = pool.submit(schedule, step) if step < total_steps else None
+    pending = pool.submit(schedule, state.step) if state.step < total_steps else None
     try:
-        while step < total_steps:
+        while state.step < total_steps:
             started = time.perf_counter()
             x = pending.result().to(device, non_blocking=True)
-            pending = pool.submit(schedule, step + 1) if step + 1 < total_steps else None
+            pending = pool.submit(schedule, state.step + 1) if state.step + 1 < total_steps else None
             terms = loss_fn(x, model(x))
             optimiser.zero_grad(set_to_none=True)
             terms["total"].backward()
@@ -438,32 +467,35 @@ def train(config: TrainConfig, resume: bool = False, progress: bool = True) -> d
             optimiser.step()
             values = {k: float(v.detach()) for k, v in terms.items()}
             if not math.isfinite(values["total"]):
-                raise ToolkitError(f"loss is not finite at step {step}: {values}")
-            history.append(values)
-            step += 1
-            elapsed += time.perf_counter() - started
+                raise ToolkitError(f"loss is not finite at step {state.step}: {values}")
+            state.history.append(values)
+            state.step += 1
+            state.elapsed += time.perf_counter() - started
             bar.update(1)
             bar.set_postfix({k: f"{v:.3g}" for k, v in values.items()}, refresh=False)
-            if step % config.checkpoint_every == 0 or step == total_steps:
-                save_checkpoint()
+            if state.step % config.checkpoint_every == 0 or state.step == total_steps:
+                save()
     except KeyboardInterrupt:
-        save_checkpoint()
+        save()
         raise
     finally:
         bar.close()
         pool.shutdown(wait=True, cancel_futures=True)
 
-    weights = {k: v.detach().cpu().float().contiguous() for k, v in model.state_dict().items()}
-    blob = save_torch(Path(config.out), weights)
-    card = {
+
+def model_card(config: TrainConfig, data: "TrainingImages", schedule: "BatchSchedule", loss_fn,
+               state: TrainingState, blob: bytes, defaults_used: bool) -> dict:
+    """The JSON card written beside the weights: data, schedule, optimiser, losses, the exact command."""
+    history = state.history
+    return {
         "model": config.model,
         "weights": Path(config.out).name,
         "weights_sha256": hashlib.sha256(blob).hexdigest(),
         "weights_bytes": len(blob),
         "command": config.command(),
         "data": {**data.describe(), "folders": config.images},
-        "steps": step,
-        "epochs": round(step * config.batch / len(data), 4),
+        "steps": state.step,
+        "epochs": round(state.step * config.batch / len(data), 4),
         "steps_per_epoch": schedule.steps_per_epoch,
         "batch": config.batch, "crop": config.crop,
         "batch_crop_source": "given" if not defaults_used else
@@ -472,7 +504,7 @@ def train(config: TrainConfig, resume: bool = False, progress: bool = True) -> d
                       "clip_grad_norm": config.clip},
         "seed": config.seed, "init": config.init or "authors' weights_init: conv weights N(0, 0.02)",
         "device": config.device, "threads": torch.get_num_threads(),
-        "wall_time_s": round(elapsed, 2),
+        "wall_time_s": round(state.elapsed, 2),
         "losses": loss_fn.describe(),
         "losses_first_step": history[0] if history else None,
         "losses_final": _mean_terms(history, 10),  # mean of the last ≤ 10 steps (batches differ)
@@ -480,5 +512,3 @@ def train(config: TrainConfig, resume: bool = False, progress: bool = True) -> d
         "semantic_features": loss_fn.describe().get("semantic_features", {"features": None}),
         "software": {"torch": torch.__version__, "python": platform.python_version()},
     }
-    atomic_write_json(card_path(config.out), card, indent=2)
-    return card
