@@ -51,7 +51,8 @@ class EnhancerGraph(nn.Module):
 
 
 def output_names(enhancer) -> list[str]:
-    return ["enhanced", *enhancer.model.map_names]
+    # an enhancer whose output is an image, not maps (EnlightenGAN), names its own outputs
+    return list(getattr(enhancer, "export_outputs", ())) or ["enhanced", *enhancer.model.map_names]
 
 
 def onnx_bytes(enhancer, size: Optional[tuple[int, int]] = DEFAULT_SIZE, opset: int = OPSET) -> bytes:
@@ -60,7 +61,8 @@ def onnx_bytes(enhancer, size: Optional[tuple[int, int]] = DEFAULT_SIZE, opset: 
         import onnx  # noqa: F401  (torch.onnx.export needs it)
     except ImportError:
         raise ToolkitError("ONNX export needs the onnx package: pip install onnx") from None
-    graph = EnhancerGraph(enhancer).eval()
+    own = getattr(enhancer, "export_graph", None)  # EnlightenGAN: its generator, not pruned maps
+    graph = (own(dynamic=size is None) if own is not None else EnhancerGraph(enhancer)).eval()
     height, width = size or DEFAULT_SIZE
     names = output_names(enhancer)
     dynamic = None

@@ -20,8 +20,7 @@ import torch.nn.functional as F
 from torch import nn
 
 from enhancers.base import Enhancer
-from toolkit.core.paths import SHARED_REFERENCE  # noqa: F401 (EnlightenGAN's import, until it moves)
-from toolkit.core.weights import DENORMAL_FLUSH, find_weights, load_weights, read_state_dict  # noqa: F401
+from toolkit.core.weights import load_weights
 from toolkit.errors import ToolkitError
 
 BACKENDS = ("torch", "onnxruntime")  # who estimates the maps; the iterations are ours (torch or numba)

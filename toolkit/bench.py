@@ -162,7 +162,7 @@ def bench_enhancers(repeat: int = 5, threads: tuple = (1, 2)) -> int:
 
     from enhancers.darklighter import DarkLighter
     from enhancers.darklighter.model import MENet
-    from enhancers.learned import load_weights
+    from toolkit.core.weights import load_weights
     from enhancers.zerodce import ZeroDCE
 
     flops_per_pixel = 2 * 74_592  # multiply-adds of ME-Net ×2, biases excluded
@@ -227,7 +227,80 @@ def bench_enhancers(repeat: int = 5, threads: tuple = (1, 2)) -> int:
           f"fast {_best_ms(lambda: zfast(image), repeat):.1f} ms   max |fast − plain| {zdiff:.1e}; "
           f"{zfast.fast.macs_per_pixel} of {zfast.fast.full_macs_per_pixel} MAC per pixel")
     _lime_line(images[(287, 287)], repeat)
-    return 0 if same and worst <= 1e-5 and zdiff <= 1e-5 else 1
+    egan_ok = _enlightengan_lines(threads)
+    return 0 if same and worst <= 1e-5 and zdiff <= 1e-5 and egan_ok else 1
+
+
+def _enlightengan_weights() -> str | None:
+    """The user's EnlightenGAN weights, else the reference's random-BN stand-in weights made once in
+    the cache by ../shared/reference/enlightengan/make_weights.py (speed does not depend on values)."""
+    import os
+    import subprocess
+    import sys
+
+    from enhancers.enlightengan import EnlightenGAN
+    from toolkit.cache import cache_dir
+
+    found = EnlightenGAN.default_weights()
+    from toolkit.core.paths import SHARED_REFERENCE
+
+    script = SHARED_REFERENCE / "enlightengan" / "make_weights.py"
+    if found or not script.is_file():
+        return found
+    path = cache_dir("enlightengan") / "standin_bnrandom_200_net_G_A.pth"
+    if not path.is_file():
+        tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+        subprocess.run([sys.executable, str(script), str(tmp), "--bn", "random"], check=True, capture_output=True)
+        os.replace(tmp, path)  # atomic: the file appears whole or not at all
+    return str(path)
+
+
+def _enlightengan_lines(threads: tuple, repeat: int = 2) -> bool:
+    """EnlightenGAN's generator (250,080 MAC per padded pixel): plain module vs the oneDNN fast path at
+    287² and 960×540 per thread count against that count's fp32 matmul peak, then the plain module on
+    a 1280×720 frame. Full resolution (map_size off). False if fast and plain differ by > 2e-5."""
+    import os
+
+    import torch
+
+    from enhancers.enlightengan import EnlightenGAN
+    from enhancers.enlightengan.model import MACS_PER_PIXEL, attention_map, pads
+
+    weights = _enlightengan_weights()
+    if weights is None:
+        print("enlightengan: no weights and no stand-in generator found; skipped")
+        return True
+    fast, plain = EnlightenGAN(weights=weights, map_size=None), EnlightenGAN(weights=weights, map_size=None, fast=False)
+    if fast.fast is None:
+        print("enlightengan: no oneDNN fast path here; skipped")
+        return True
+    print(f"enlightengan weights: {weights}; {MACS_PER_PIXEL:,} MAC per padded pixel; best of {repeat}")
+    rng = np.random.default_rng(0)
+    saved_threads = torch.get_num_threads()
+    worst = 0.0
+    for n in threads:
+        torch.set_num_threads(n)
+        peak = matmul_gflops()
+        print(f"  {n} thread{'s' if n > 1 else ''}: fp32 matmul peak {peak:.0f} GFLOP/s; load average {os.getloadavg()[0]:.2f}")
+        for h, w in ((287, 287), (540, 960)):
+            x = torch.from_numpy(rng.uniform(-1, -0.7, (1, 3, h, w)).astype(np.float32))
+            a = attention_map(x)
+            t_plain = _best_ms(lambda: plain.generator(x, a), repeat if h < 500 else 1)
+            t_fast = _best_ms(lambda: fast.generator(x, a), repeat)
+            worst = max(worst, float((plain.generator(x, a)[0] - fast.generator(x, a)[0]).abs().max()))
+            gflop = 2 * MACS_PER_PIXEL * (h + sum(pads(h))) * (w + sum(pads(w))) / 1e9
+            share = [gflop / (t / 1000) / peak * 100 for t in (t_plain, t_fast)]
+            print(f"    {w}×{h}  plain {t_plain:8.1f} ms   fast {t_fast:8.1f} ms   {t_plain / t_fast:4.2f}x   "
+                  f"of peak: plain {share[0]:4.0f} %, fast {share[1]:4.0f} %   ({gflop / 2:.1f} GMAC)")
+    torch.set_num_threads(saved_threads)
+    x = torch.from_numpy(rng.uniform(-1, -0.7, (1, 3, 720, 1280)).astype(np.float32))
+    a = attention_map(x)
+    start = time.perf_counter()
+    plain.generator(x, a)  # one run: tens of seconds per frame in the authors' own code here
+    t_hd = (time.perf_counter() - start) * 1000
+    print(f"  1280×720 plain module, {saved_threads} threads: {t_hd / 1000:.1f} s per frame (230 GMAC); "
+          f"max |fast − plain| above {worst:.1e} (limit 2e-5: each is ~1e-5 of float64)")
+    return worst <= 2e-5
 
 
 def _lime_line(patch, repeat: int) -> None:

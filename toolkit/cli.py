@@ -65,9 +65,10 @@ def _map_size(value: str) -> int:
     return size
 
 
-MAP_SIZE_TRACKING_HELP = ("learned enhancers (darklighter, zerodce): estimate the maps on a copy whose long side "
-                          "is N px when the image is larger, and upsample them; 0 = full resolution, as the "
-                          "authors' code (default: the enhancer's tracking size, 320 px, see `toolkit list`)")
+MAP_SIZE_TRACKING_HELP = ("learned enhancers (darklighter, zerodce: their maps; enlightengan: its residual): "
+                          "run the network on a copy whose long side is N px when the image is larger, and "
+                          "upsample; 0 = full resolution, as the authors' code (default: the enhancer's tracking "
+                          "size, 320 px, see `toolkit list`)")
 
 
 def _formatter(prog):
@@ -197,7 +198,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", type=Path, required=True, help="output folder (must not be an input folder)")
     p.set_defaults(func=cmd_enhance)
 
-    p = sub.add_parser("export", formatter_class=_formatter, help="export DarkLighter or Zero-DCE to ONNX",
+    p = sub.add_parser("export", formatter_class=_formatter, help="export DarkLighter, Zero-DCE or EnlightenGAN to ONNX",
                        description="Write the enhancer's inference graph as an ONNX model: the pruned, "
                                    "denormal-flushed convolutions, the maps and the eight iterations. Input "
                                    "'image' is float32 1×3×H×W RGB/255; outputs are 'enhanced' (clamped to "
@@ -209,7 +210,8 @@ def build_parser() -> argparse.ArgumentParser:
                                    "and `track` uses the same graph.",
                        epilog="example:\n  toolkit export --enhancer darklighter --format onnx --out dl.onnx "
                               "--dynamic-size")
-    p.add_argument("--enhancer", required=True, choices=["darklighter", "zerodce"], help="which enhancer")
+    p.add_argument("--enhancer", required=True, choices=["darklighter", "zerodce", "enlightengan"],
+                   help="which enhancer (enlightengan: outputs 'enhanced' and 'latent', static size only)")
     p.add_argument("--format", choices=["onnx"], default="onnx", help="model format (default: %(default)s)")
     p.add_argument("--out", type=Path, required=True, metavar="FILE", help="ONNX file to write")
     p.add_argument("--weights", type=Path, help="enhancer weights (default: the enhancer's default weights)")
