@@ -257,6 +257,25 @@ class TrackSummary:
         return out
 
 
+def source_fps(source: "FrameSource") -> float:
+    """The frame rate a capture reports when it is plausible (1-240), else 30 (folders, cameras)."""
+    capture = getattr(source, "capture", None)
+    if capture is not None:
+        import cv2
+
+        reported = capture.get(cv2.CAP_PROP_FPS)
+        if reported and np.isfinite(reported) and 1 <= reported <= 240:
+            return float(reported)
+    return 30.0
+
+
+def write_track_files(out: Path, boxes: list, rows: list) -> None:
+    """``boxes.txt`` (pysot's result format) and ``latency.csv`` (ms per stage and frame), atomically."""
+    atomic_write_text(out / "boxes.txt", format_boxes(np.asarray(boxes)))
+    atomic_write_text(out / "latency.csv", "frame,decode_ms,enhancer_ms,tracker_ms,total_ms\n" + "".join(
+        f"{i},{d:.4f},{e:.4f},{t:.4f},{s:.4f}\n" for i, d, e, t, s in rows))
+
+
 def track_video(video: str, spec, init_box, out: Path, start: int = 0, show: bool = False,
                 max_latency_ms: Optional[float] = None, budget_ms: Optional[float] = None,
                 fps: Optional[float] = None, video_out: bool = True) -> TrackSummary:
@@ -279,16 +298,7 @@ def track_video(video: str, spec, init_box, out: Path, start: int = 0, show: boo
     out = Path(out)
     created = not out.exists()
     out.mkdir(parents=True, exist_ok=True)
-    if fps is None:
-        fps = 30.0
-        capture = getattr(source, "capture", None)
-        if capture is not None:
-            import cv2
-
-            reported = capture.get(cv2.CAP_PROP_FPS)
-            if reported and np.isfinite(reported) and 1 <= reported <= 240:
-                fps = float(reported)
-    writer = AnnotatedWriter(out / "annotated.mp4", fps)
+    writer = AnnotatedWriter(out / "annotated.mp4", fps if fps is not None else source_fps(source))
     side_by_side = spec.enhancer != "identity"
     display_enhancer = None
     if side_by_side and stepper.plugins[0][2] == "patch":
@@ -311,12 +321,7 @@ def track_video(video: str, spec, init_box, out: Path, start: int = 0, show: boo
             if index < start:
                 continue
             if began is None:
-                began = t0
-                height, width = frame.shape[:2]
-                x, y, w, h = init_box
-                if x >= width or y >= height or x + w <= 0 or y + h <= 0:
-                    raise ToolkitError(f"--init box {x:g},{y:g},{w:g},{h:g} lies outside the "
-                                       f"{width}×{height} frame")
+                began = t0  # the stepper checks the init box against this first frame
             step = stepper.step(frame, index - start)[0]
             total = decode_seconds + step.enhancer_seconds + step.tracker_seconds
             box = tuple(float(v) for v in step.box)
@@ -349,9 +354,7 @@ def track_video(video: str, spec, init_box, out: Path, start: int = 0, show: boo
             import cv2
 
             cv2.destroyAllWindows()
-    atomic_write_text(out / "boxes.txt", format_boxes(np.asarray(boxes)))
-    atomic_write_text(out / "latency.csv", "frame,decode_ms,enhancer_ms,tracker_ms,total_ms\n" + "".join(
-        f"{i},{d:.4f},{e:.4f},{t:.4f},{s:.4f}\n" for i, d, e, t, s in rows))
+    write_track_files(out, boxes, rows)
     table = np.asarray([r[1:] for r in rows], dtype=float)
     return TrackSummary(frames=len(boxes), dropped=source.dropped, wall_seconds=wall,
                         latency_ms={stage: table[:, k] for k, stage in enumerate(STAGES)},
