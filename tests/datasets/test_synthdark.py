@@ -114,7 +114,8 @@ def test_a_root_keeps_the_seed_it_was_rendered_with(tmp_path):
 
 def test_dataset_seed_on_the_command_line(tmp_path, capsys):
     """`--dataset-seed` reaches the generated datasets (run and eval) and is refused by the others."""
-    from toolkit.cli import load_dataset, main
+    from toolkit.cli import main
+    from toolkit.commands.flags import load_dataset
 
     seeded = load_dataset("synthdark", None, 3)
     assert seeded.root.name.endswith("seed3")  # its own cache folder: never mixed with seed 0's frames

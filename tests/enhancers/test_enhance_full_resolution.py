@@ -91,7 +91,7 @@ def test_map_size_where_it_does_not_apply(tmp_path, capsys):
 def test_run_and_track_pass_map_size_to_the_enhancer():
     from types import SimpleNamespace
 
-    from toolkit.cli import specs_from_args
+    from toolkit.commands.flags import specs_from_args
 
     def specs(map_size):
         args = SimpleNamespace(tracker=["csrt"], enhancer=["darklighter", "identity"], mode="frame", name=None,

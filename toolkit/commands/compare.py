@@ -1,0 +1,56 @@
+"""``toolkit compare``: paired comparison of runs pooled over several reports, with intervals."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from toolkit.commands import flags
+from toolkit.errors import ToolkitError
+
+
+def add_arguments(sub) -> None:
+    p = sub.add_parser("compare", formatter_class=flags.formatter,
+                       help="paired comparison of runs pooled over several reports, with 95 %% intervals",
+                       description="Pair each run with a baseline (default: its tracker's identity run) and, with "
+                                   "--reference, with a reference run, sequence by sequence, in each report.json "
+                                   "written by `toolkit eval`, and pooled over all of them (every sequence weighs "
+                                   "the same). Prints the mean, the gain over the baseline, the difference to the "
+                                   "reference and the share of the reference's gain, each with a 95 % interval "
+                                   "(paired BCa bootstrap over sequences, 9,999 resamples, seed 0).",
+                       epilog="example (our DarkLighter weights against the authors', two synthdark seeds):\n"
+                              "  toolkit compare runs2/synthdark/report.json runs3/synthdark/report.json \\\n"
+                              "      --runs csrt_ours --reference csrt_authors --baseline csrt_identity")
+    p.add_argument("reports", nargs="+", metavar="[LABEL=]REPORT.json",
+                   help="reports to pool; LABEL names one in the table (default: <dataset>:<root folder>)")
+    p.add_argument("--runs", type=flags.csv_list, required=True, metavar="a,b", help="the runs to compare (run folder names)")
+    p.add_argument("--baseline", metavar="RUN", help="the run without enhancement (default: the identity run of "
+                                                     "each run's tracker)")
+    p.add_argument("--reference", metavar="RUN", help="also compare with this run, e.g. the authors' weights")
+    p.add_argument("--metric", default="success_auc", choices=["success_auc", "precision_20px", "norm_precision_0.20"],
+                   help="per-sequence score to compare (default: %(default)s)")
+    p.add_argument("--out", type=Path, help="also write compare.json (with the per-sequence scores), .md, .csv and a "
+                                             "forest plot of the gains (compare.png, .pdf) here")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    from toolkit.evaluation.compare import compare, report_label, to_markdown, write_comparison
+
+    reports = []
+    for item in args.reports:
+        label, sep, path = item.partition("=")
+        if not sep or Path(item).is_file():  # a file whose name holds "=" is a file, not LABEL=
+            label, path = None, item
+        path = Path(path)
+        report = flags.read_json(path, "report")
+        if not isinstance(report, dict) or "runs" not in report:
+            raise ToolkitError("not a report.json written by `toolkit eval` (no runs)", path)
+        reports.append((label or report_label(report, path), report, path))
+    result = compare(reports, args.runs, baseline=args.baseline, reference=args.reference, metric=args.metric)
+    print(to_markdown(result))
+    if args.out:
+        from toolkit.plots import comparison_chart
+
+        paths = write_comparison(result, args.out) + comparison_chart(result, args.out / "compare")
+        print(f"written: {', '.join(str(p) for p in paths)}")
+    return 0

@@ -1,0 +1,69 @@
+"""``toolkit enhance``: image files through any enhancer, written as lossless PNGs."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from toolkit.commands import flags
+from toolkit.errors import ToolkitError
+
+
+def add_arguments(sub) -> None:
+    p = sub.add_parser("enhance", formatter_class=flags.formatter, help="enhance images with any registered enhancer",
+                       description="Enhance image files (or every image in the given folders) and write each "
+                                   "as a lossless PNG of the same size, OUT/<input stem>.png. Memory: lime "
+                                   "refuses images over 16 M pixels (its solver needs ≈ 190 bytes per pixel); "
+                                   "darklighter and zerodce at full resolution need ≈ 0.7-0.9 KB per pixel (measured "
+                                   "peak: 1.9 and 2.3 GB for a 1920×1080 frame).")
+    p.add_argument("inputs", nargs="+", type=Path, metavar="INPUT", help="image files or folders")
+    p.add_argument("--enhancer", required=True, help="enhancer name, see `toolkit list enhancers`")
+    p.add_argument("--weights", type=Path, help="enhancer weights file")
+    p.add_argument("--backend", choices=["torch", "onnxruntime"], default="torch",
+                   help="learned enhancers: who estimates the maps (default: %(default)s)")
+    p.add_argument("--map-size", type=flags.map_size_arg, metavar="N",
+                   help="learned enhancers: estimate the maps on a copy whose long side is N px and upsample "
+                        "them (0 = full resolution; default: 0 here, which reproduces the authors' code at any "
+                        "size; `run` and `track` default to the enhancer's bounded tracking size)")
+    p.add_argument("--out", type=Path, required=True, help="output folder (must not be an input folder)")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    import cv2
+    from tqdm import tqdm
+
+    from datasets.base import list_images, read_image
+    from toolkit.io import atomic_write_bytes
+    from toolkit.registry import create_enhancer
+
+    files = []
+    for item in args.inputs:
+        if item.is_dir():
+            files += list_images(item)
+        elif item.is_file():
+            files.append(item)
+        else:
+            raise ToolkitError("input not found", item)
+    if not files:
+        raise ToolkitError("no images in the given inputs")
+    stems = [f.stem for f in files]
+    clash = sorted({s for s in stems if stems.count(s) > 1})
+    if clash:
+        raise ToolkitError(f"several inputs would write {clash[0]}.png; enhance them into separate folders")
+    out = args.out.resolve()
+    folders = {item.resolve() for item in args.inputs if item.is_dir()}
+    overwritten = sorted(str(f) for f in files if (out / f"{f.stem}.png") == f.resolve())
+    if out in folders or overwritten:
+        where = overwritten[0] if overwritten else str(out)
+        raise ToolkitError("--out would write over the inputs; choose another output folder", where)
+    enhancer = create_enhancer(args.enhancer, **flags.enhancer_params(args.enhancer, args.weights, args.backend,
+                                                                 "--backend"),
+                               **flags.map_size_param(args.enhancer, 0 if args.map_size is None else args.map_size,
+                                                 explicit=args.map_size is not None))
+    for path in tqdm(files, desc=args.enhancer, unit="image", disable=None):
+        ok, png = cv2.imencode(".png", enhancer(read_image(path)))
+        if not ok:
+            raise ToolkitError("PNG encoding failed", path)
+        atomic_write_bytes(args.out / f"{path.stem}.png", png.tobytes())
+    print(f"{len(files)} images written to {args.out}")
+    return 0

@@ -1,0 +1,39 @@
+"""``toolkit plot``: success/precision plots per attribute and the gain chart of a report."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from toolkit.commands import flags
+from toolkit.errors import ToolkitError
+
+
+def add_arguments(sub) -> None:
+    p = sub.add_parser("plot", formatter_class=flags.formatter, help="success/precision plots and gain charts",
+                       description="Plot RUNS_DIR/report.json (computed first if absent): success and precision "
+                                   "plots overall and per attribute, and a gain bar chart, as PNG and PDF.")
+    p.add_argument("runs_dir", type=Path, metavar="RUNS_DIR")
+    p.add_argument("--out", type=Path, help="output folder (default: RUNS_DIR/plots)")
+    p.add_argument("--dataset", default=flags.DEFAULT_DATASET, help="dataset, when report.json must be computed")
+    p.add_argument("--root", type=Path, help="dataset root, when report.json must be computed")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    import json
+
+    from toolkit.evaluation.report import evaluate, save_report
+    from toolkit.plots import plot_report
+
+    path = args.runs_dir / "report.json"
+    if path.exists():
+        try:
+            report = json.loads(path.read_text())
+        except json.JSONDecodeError as exc:
+            raise ToolkitError(f"invalid JSON: {exc.msg}", path, exc.lineno) from None
+    else:
+        report = evaluate(flags.load_dataset(args.dataset, args.root), args.runs_dir)
+        save_report(report, args.runs_dir)
+    paths = plot_report(report, args.out or args.runs_dir / "plots")
+    print(f"{len(paths)} files written to {paths[0].parent}")
+    return 0

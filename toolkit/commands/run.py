@@ -1,0 +1,60 @@
+"""``toolkit run``: every tracker × enhancer on every sequence of a dataset (one-pass evaluation)."""
+
+from __future__ import annotations
+
+import sys
+
+from toolkit.commands import flags
+from toolkit.errors import ToolkitError
+
+
+def add_arguments(sub) -> None:
+    p = sub.add_parser("run", formatter_class=flags.formatter,
+                       help="run trackers × enhancers on a dataset (one-pass evaluation protocol)",
+                       description="Run every tracker × enhancer combination on every sequence. Results go to "
+                                   "RESULTS/<dataset>/<tracker>_<enhancer>/<seq>.txt (x,y,w,h per frame) and "
+                                   "<seq>_time.txt (enhancer and tracker seconds per frame). Finished sequences "
+                                   "are skipped when a run is repeated; --force re-runs them.")
+    flags.add_run_arguments(p)
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    from toolkit.runner import Interrupted, JobsFailed, LocalExecutor, stop_on_signals
+    from toolkit.runner import run as run_specs
+
+    if args.workers is not None and args.workers < 1:
+        raise ToolkitError("--workers must be at least 1")
+    if args.executor == "ray":
+        from toolkit.ray_executor import RayExecutor
+
+        executor = RayExecutor(address=args.ray_address, num_cpus=args.workers, cpus_per_job=args.cpus_per_job,
+                               gpus_per_job=args.gpus_per_job, max_retries=args.max_retries)
+    else:
+        given = flags.ray_flags_given(args)
+        if given:
+            raise ToolkitError(f"{', '.join(given)} only appl{'ies' if len(given) == 1 else 'y'} to --executor ray")
+        executor = LocalExecutor(args.workers or 1)
+    specs = flags.specs_from_args(args)
+    dataset = flags.load_dataset(args.dataset, args.root, args.dataset_seed).select(args.sequences)
+    try:
+        with stop_on_signals():  # SIGTERM/SIGHUP unwind as Ctrl-C does: workers stopped, nothing partial left
+            folders = run_specs(dataset, specs, args.results, force=args.force, progress=not args.no_progress,
+                          executor=executor)
+    except Interrupted as stop:
+        print(f"toolkit: stopped by {stop.signame} (finished sequences are kept; run again to resume)",
+              file=sys.stderr)
+        return 128 + stop.signum
+    except JobsFailed as failed:
+        for name, folder in failed.folders.items():
+            print(f"{name}: {folder}")
+        print(failed.summary.line())
+        print(f"toolkit: {failed.summary.failed} job(s) failed (finished ones are kept; run again to retry them):",
+              file=sys.stderr)
+        for failure in failed.summary.failures:
+            print(f"  {failure}", file=sys.stderr)
+        return 1
+    for name, folder in folders.items():
+        print(f"{name}: {folder}")
+    print(folders.summary.line())
+    return 0
