@@ -85,36 +85,25 @@ class Recipe:
     make_loss: Callable[["TrainConfig"], nn.Module]
 
 
-def _darklighter_loss(config: "TrainConfig") -> nn.Module:
-    from enhancers.darklighter.losses import DarkLighterLoss, semantic_features
+def recipe_for(name: str) -> Recipe:
+    """The training recipe an enhancer plug-in declares (``training_recipe``, the module path of its
+    ``model_class`` and ``make_loss(vgg_weights, loss_weights)``): a new learned enhancer becomes
+    trainable without an edit here."""
+    import importlib
 
-    return DarkLighterLoss(semantic_features(config.vgg_weights), config.loss_weights)
+    from toolkit.registry import ENHANCERS
 
-
-def _zerodce_loss(config: "TrainConfig") -> nn.Module:
-    from enhancers.zerodce.losses import ZeroDCELoss
-
-    if config.vgg_weights:
-        raise ToolkitError("--vgg-weights applies to darklighter only (Zero-DCE has no semantic loss)")
-    if config.loss_weights != "code":
-        raise ToolkitError("zerodce has only the authors' code weights (--loss-weights code)")
-    return ZeroDCELoss()
-
-
-def _menet():
-    from enhancers.darklighter.model import MENet
-
-    return MENet()
+    module_name = getattr(ENHANCERS.get(name).factory, "training_recipe", None)
+    if module_name is None:
+        raise ToolkitError(f"enhancer {name} has no training recipe (trainable: {', '.join(trainable_enhancers())})")
+    module = importlib.import_module(module_name)
+    return Recipe(name, module.model_class, lambda config: module.make_loss(config.vgg_weights, config.loss_weights))
 
 
-def _dcenet():
-    from enhancers.zerodce import DCENet
+def trainable_enhancers() -> list[str]:
+    from toolkit.registry import ENHANCERS
 
-    return DCENet()
-
-
-RECIPES = {"darklighter": Recipe("darklighter", _menet, _darklighter_loss),
-           "zerodce": Recipe("zerodce", _dcenet, _zerodce_loss)}
+    return [e.name for e in ENHANCERS if getattr(e.factory, "training_recipe", None)]
 
 
 def authors_init(model: nn.Module, generator: torch.Generator) -> None:
@@ -158,8 +147,9 @@ class TrainConfig:
                     "vgg_weights", "loss_weights", "init")
 
     def resolved(self) -> "TrainConfig":
-        if self.model not in RECIPES:
-            raise ToolkitError(f"unknown model {self.model!r} (darklighter or zerodce)")
+        if self.model not in trainable_enhancers():
+            raise ToolkitError(f"enhancer {self.model!r} has no training recipe (trainable: "
+                               f"{', '.join(trainable_enhancers())})")
         if (self.steps is None) == (self.epochs is None):
             raise ToolkitError("give exactly one of --steps and --epochs")
         if (self.steps is not None and self.steps < 1) or (self.epochs is not None and self.epochs < 1):
@@ -378,7 +368,7 @@ def train(config: TrainConfig, resume: bool = False, progress: bool = True) -> d
     """Train ``config.model``; write ``config.out`` (weights) and its model card; return the card."""
     defaults_used = config.batch is None or config.crop is None
     config = config.resolved()
-    recipe = RECIPES[config.model]
+    recipe = recipe_for(config.model)
     device = torch.device(config.device)
     if device.type == "cpu":
         torch.set_flush_denormal(True)  # weight decay drives dead filters to denormals (README B.2)

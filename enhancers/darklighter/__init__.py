@@ -24,6 +24,7 @@ class DarkLighter(LearnedEnhancer):
     """DarkLighter ME-Net (IROS 2021): 8 illumination-gain and noise maps, S_i = (S_{i-1} - N_i) * E_i."""
 
     model_class = MENet
+    training_recipe = "enhancers.darklighter.recipe"  # toolkit train: the network and its losses
 
     @classmethod
     def default_weights(cls) -> Optional[str]:

@@ -96,6 +96,7 @@ class ZeroDCE(LearnedEnhancer):
     """Zero-DCE (CVPR 2020): 8 iterations of a pixel-wise quadratic curve, x + r(x² - x)."""
 
     model_class = DCENet
+    training_recipe = "enhancers.zerodce.recipe"  # toolkit train: the network and its losses
 
     @classmethod
     def default_weights(cls) -> Optional[str]:

@@ -15,7 +15,7 @@ from toolkit.core.weights import load_weights
 from tests.conftest import shared_path
 from toolkit.cli import main
 from toolkit.errors import ToolkitError
-from toolkit.train import (RECIPES, BatchSchedule, TrainConfig, TrainingImages, card_path, checkpoint_path,
+from toolkit.train import (recipe_for, BatchSchedule, TrainConfig, TrainingImages, card_path, checkpoint_path,
                            train)
 
 
@@ -60,19 +60,19 @@ def test_tiny_run_lowers_the_loss_and_writes_loadable_weights(model, lime_images
     # the loss on one fixed batch, before (the same seeded init) and after training
     resolved = config.resolved()
     batch = BatchSchedule(TrainingImages([str(lime_images)], 32), 2, 0)(0)
-    loss_fn = RECIPES[model].make_loss(resolved)
+    loss_fn = recipe_for(model).make_loss(resolved)
     from toolkit.train import authors_init
 
-    before = RECIPES[model].model_class()
+    before = recipe_for(model).model_class()
     authors_init(before, torch.Generator().manual_seed(0))
-    after = RECIPES[model].model_class()
+    after = recipe_for(model).model_class()
     assert load_weights(after, out, flush_denormals=False) == 0  # strict: the authors' keys exactly
     with torch.no_grad():
         loss_before = float(loss_fn(batch, before(batch))["total"])
         loss_after = float(loss_fn(batch, after(batch))["total"])
     assert loss_after < loss_before
 
-    assert set(read_weights(out)) == set(RECIPES[model].model_class().state_dict())
+    assert set(read_weights(out)) == set(recipe_for(model).model_class().state_dict())
     saved = json.loads(card_path(out).read_text())
     assert saved == json.loads(json.dumps(card))
     assert saved["steps"] == 8 and saved["batch"] == 2 and saved["crop"] == 32
@@ -187,7 +187,7 @@ def test_schedule_visits_every_sample_once_per_epoch(lime_images):
 def test_config_errors():
     with pytest.raises(ToolkitError, match="exactly one"):
         TrainConfig("zerodce", ["x"], "o.pth").resolved()
-    with pytest.raises(ToolkitError, match="unknown model"):
+    with pytest.raises(ToolkitError, match="has no training recipe .trainable: darklighter, zerodce"):
         TrainConfig("other", ["x"], "o.pth", steps=1).resolved()
     cpu = TrainConfig("zerodce", ["x"], "o.pth", steps=1, device="cpu").resolved()
     assert (cpu.batch, cpu.crop) == (8, 128)

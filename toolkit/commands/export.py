@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from toolkit.commands import flags
+from toolkit.errors import ToolkitError
 
 
 def add_arguments(sub) -> None:
@@ -20,8 +21,9 @@ def add_arguments(sub) -> None:
                                    "and `track` uses the same graph.",
                        epilog="example:\n  toolkit export --enhancer darklighter --format onnx --out dl.onnx "
                               "--dynamic-size")
-    p.add_argument("--enhancer", required=True, choices=["darklighter", "zerodce", "enlightengan"],
-                   help="which enhancer (enlightengan: outputs 'enhanced' and 'latent', static size only)")
+    p.add_argument("--enhancer", required=True,
+                   help="a learned enhancer: darklighter, zerodce, enlightengan (outputs 'enhanced' and 'latent', "
+                        "static size only) or a plug-in's (`toolkit list enhancers` marks them [export])")
     p.add_argument("--format", choices=["onnx"], default="onnx", help="model format (default: %(default)s)")
     p.add_argument("--out", type=Path, required=True, metavar="FILE", help="ONNX file to write")
     p.add_argument("--weights", type=Path, help="enhancer weights (default: the enhancer's default weights)")
@@ -34,8 +36,11 @@ def add_arguments(sub) -> None:
 
 def run(args) -> int:
     from enhancers.export import export_onnx, output_names
-    from toolkit.registry import create_enhancer
+    from toolkit.registry import ENHANCERS, create_enhancer
 
+    if not getattr(ENHANCERS.get(args.enhancer).factory, "learned", False):
+        exportable = [e.name for e in ENHANCERS if getattr(e.factory, "learned", False)]
+        raise ToolkitError(f"enhancer {args.enhancer} has no network to export (exportable: {', '.join(exportable)})")
     enhancer = create_enhancer(args.enhancer, **flags.weights_param("enhancer", args.enhancer, args.weights))
     path = export_onnx(enhancer, args.out, None if args.dynamic_size else args.size, args.opset)
     size = "dynamic batch×3×H×W" if args.dynamic_size else f"1×3×{args.size[0]}×{args.size[1]}"

@@ -24,7 +24,7 @@ def run(args) -> int:
             ok, why = entry.availability()
             status = "ready" if ok else f"not runnable: {why}"
             source = "" if entry.source == "builtin" else f" [{entry.source}]"
-            maps = _map_size_default(entry) if kind == "enhancers" else ""
+            maps = _map_size_default(entry) + _capabilities(entry) if kind == "enhancers" else ""
             print(f"  {entry.name:<16} {status:<10} {entry.description}{source}{maps}")
     return 0
 
@@ -41,3 +41,10 @@ def _map_size_default(entry) -> str:
         return ""
     tracking = f"{parameter.default} px" if parameter.default else "full resolution"
     return f" [maps: run/track {tracking}, enhance full resolution; --map-size N]"
+
+
+def _capabilities(entry) -> str:
+    """What else a command can do with an enhancer: train it (a training recipe), export it (a network)."""
+    marks = [mark for mark, has in (("trainable", getattr(entry.factory, "training_recipe", None)),
+                                    ("export", getattr(entry.factory, "learned", False))) if has]
+    return f" [{', '.join(marks)}]" if marks else ""

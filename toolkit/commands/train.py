@@ -17,7 +17,9 @@ def add_arguments(sub) -> None:
                                    "layout: load it with --enhancer-weights / --weights), OUT's .json model card, "
                                    "and the resumable checkpoint OUT.ckpt. Batch and crop default to 32 × 256² on "
                                    "CUDA (the authors') and 8 × 128² on a CPU (chosen by measurement).")
-    p.add_argument("model", choices=["darklighter", "zerodce"], help="which enhancer")
+    p.add_argument("model", metavar="ENHANCER",
+                   help="an enhancer with a training recipe: darklighter, zerodce, or a plug-in's "
+                        "(`toolkit list enhancers` marks them [trainable])")
     p.add_argument("--images", nargs="+", required=True, metavar="DIR", help="folders (or files) of training images")
     p.add_argument("--out", type=Path, required=True, metavar="FILE", help="weights file to write (.pth)")
     length = p.add_mutually_exclusive_group(required=True)
