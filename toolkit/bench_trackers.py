@@ -1,12 +1,13 @@
 """``toolkit bench trackers``: frames per second of each learned tracker, alone and with each enhancer on its patches.
 
 One run over the first ``frames`` images of ``../shared/data/uavdark135_person11`` (1920×1080 night
-frames), in this process, for every learned Siamese tracker (NanoTrack, SiamAPN, SiamRPN++) × (no
+frames), in this process, for every learned tracker (NanoTrack, SiamAPN, SiamRPN++, DiMP50, PrDiMP50) × (no
 enhancer, then every registered enhancer that is available here, in ``patch`` mode). Only
 ``track()`` calls are timed (init and one warm-up frame excluded); the enhancer's share is the time spent inside
 ``enhance_tensor`` on the search crops, booked as the runner books it. SiamAPN / SiamRPN++ run on the
-seeded random weights of ``../shared/reference`` when no trained weights are given: the speed of a
-network does not depend on its weight values.
+seeded random weights of ``../shared/reference``, DiMP50 / PrDiMP50 on the goldens' stand-in weights
+(regenerated once into the cache), when no trained weights are given: the speed of a network does not
+depend on its weight values.
 """
 
 from __future__ import annotations
@@ -18,20 +19,45 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from toolkit.core.paths import SHARED
 from toolkit.registry import ENHANCERS, create_enhancer, create_tracker
 from toolkit.runner import _TimedEnhancer
 from trackers.siamese import find_weights
 
-SHARED = Path(__file__).resolve().parents[2] / "shared"
 FRAMES = SHARED / "data" / "uavdark135_person11"
 INIT_BOX = (1045, 518, 110, 366)  # the walking person in frame 1 (the Siamese goldens' box)
 RANDOM_WEIGHTS = {"siamapn": SHARED / "reference" / "siamapn" / "random_weights_official_layout.pth",
                   "siamrpnpp": SHARED / "reference" / "siamrpn_alex" / "random_weights_official_layout.pth"}
 
 
+DIMP_REFERENCE = SHARED / "reference" / "dimp"
+
+
+def _dimp_standin(name: str) -> str:
+    """The DiMP goldens' stand-in checkpoint (``make_weights.py``, numpy only), built once into the cache."""
+    import importlib.util
+    import json
+
+    import torch
+
+    from toolkit.cache import build_once, cache_dir
+
+    def build(folder: Path) -> None:
+        spec = importlib.util.spec_from_file_location("dimp_make_weights", DIMP_REFERENCE / "make_weights.py")
+        module = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(module)
+        layout = json.loads((DIMP_REFERENCE / "state_dict_layout.json").read_text())[name]
+        weights = module.make_weights([(e["key"], e["shape"]) for e in layout], seed=0)
+        torch.save({"net": {k: torch.from_numpy(v) for k, v in weights.items()}}, folder / "standin.pth")
+
+    return str(build_once(cache_dir("dimp-standin") / name, build) / "standin.pth")
+
+
 def _tracker_params(name: str) -> tuple[dict, str]:
     if name in RANDOM_WEIGHTS and not find_weights(None):
         return {"weights": str(RANDOM_WEIGHTS[name])}, "random weights (speed only)"
+    if name in ("dimp50", "prdimp50") and not find_weights(None) and DIMP_REFERENCE.is_dir():
+        return {"weights": _dimp_standin(name)}, "stand-in weights (speed only)"
     return {}, ""
 
 
@@ -76,7 +102,7 @@ def bench_trackers(frames: int = 30) -> int:
     print(f"{len(images) - 2} timed frames (after init and one warm-up frame) of {images[0].shape[1]}×{images[0].shape[0]} ({FRAMES.name}); "
           f"torch {torch.__version__}, {torch.get_num_threads()} threads; {load}")
     print(f"{'tracker':<11} {'enhancer (patch)':<17} {'FPS':>8} {'ms/frame':>9} {'enhancer %':>11}  note")
-    for name in ("nanotrack", "siamapn", "siamrpnpp"):
+    for name in ("nanotrack", "siamapn", "siamrpnpp", "dimp50", "prdimp50"):
         params, note = _tracker_params(name)
         try:
             create_tracker(name, **params)

@@ -1,0 +1,117 @@
+"""Loading a DiMPnet checkpoint: pytracking's ``{'net': state_dict, …}`` file or a bare state dict, strictly.
+
+Files are read with ``torch.load(weights_only=True)``: no pickled code runs. pytracking's own
+checkpoints also pickle training bookkeeping (the ``NetConstructor``, meters of ``ltr.admin``);
+such objects are rebuilt as inert placeholders — only for classes of the ``ltr`` / ``pytracking``
+packages, whose state is dropped — so the tensors of a released ``dimp50.pth`` can still be read.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+from pathlib import Path
+from typing import Optional
+
+from toolkit.errors import ToolkitError
+
+WEIGHTS_ENV = "TOOLKIT_WEIGHTS"
+MODEL_ZOO = ("pytracking publishes dimp50.pth and prdimp50.pth in its model zoo: "
+             "https://github.com/visionml/pytracking/blob/master/MODEL_ZOO.md")
+_GLOBAL = re.compile(r"GLOBAL ((?:ltr|pytracking)\.[\w.]+)")
+_PLACEHOLDER_NAMESPACES = ("ltr.", "pytracking.")
+
+
+class _Placeholder:
+    """Stands in for a pickled pytracking training object; accepts and drops whatever state it is given."""
+
+    def __init__(self, *args, **kwargs):
+        pass
+
+    def __setstate__(self, state):
+        pass
+
+
+# the model zoo's file names (prdimp50.py's net_path is 'prdimp50.pth.tar'; the download is also seen as .pth)
+ZOO_NAMES = {"dimp50": ("dimp50.pth", "dimp50.pth.tar"), "prdimp50": ("prdimp50.pth.tar", "prdimp50.pth")}
+
+
+def find_weights(weights: Optional[str], tracker: str = "dimp50") -> Optional[str]:
+    """The checkpoint to use: ``weights`` (``--weights``), else ``$TOOLKIT_WEIGHTS``, else the cache's
+    ``weights/`` folder; a folder stands for the model zoo's file name in it, so one folder holding
+    dimp50.pth and prdimp50.pth.tar serves ``--tracker dimp50,prdimp50``. None when nothing is given."""
+    from toolkit.cache import cache_dir
+
+    given = str(weights) if weights else (os.environ.get(WEIGHTS_ENV) or None)
+    if given is not None and not Path(given).is_dir():
+        return given
+    folders = [Path(given)] if given is not None else [cache_dir("weights")]
+    for folder in folders:
+        for name in ZOO_NAMES[tracker]:
+            if (folder / name).is_file():
+                return str(folder / name)
+    return str(folders[0] / ZOO_NAMES[tracker][0]) if given is not None else None
+
+
+def _torch_load(path: Path):
+    import pickle
+
+    import torch
+
+    allowed: list = []
+    for _ in range(32):  # one retry per distinct pytracking class met in the pickle
+        try:
+            with torch.serialization.safe_globals(allowed):
+                return torch.load(path, map_location="cpu", weights_only=True)
+        except pickle.UnpicklingError as exc:
+            match = _GLOBAL.search(str(exc))
+            if match is None or any(name == match.group(1) for _, name in allowed):
+                raise ToolkitError(f"not a loadable checkpoint (weights_only): {str(exc).splitlines()[0]}",
+                                   path) from None
+            allowed.append((type(match.group(1).rsplit(".", 1)[1], (_Placeholder,), {}), match.group(1)))
+        except Exception as exc:  # a truncated or foreign file
+            raise ToolkitError(f"cannot read checkpoint: {type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}",
+                               path) from None
+    raise ToolkitError("checkpoint pickles too many foreign objects", path)
+
+
+def load_checkpoint(net, tracker: str, weights: Optional[str]) -> str:
+    """Load ``weights`` (or $TOOLKIT_WEIGHTS) into ``net`` strictly, any float dtype → float32; returns the path."""
+    import torch
+
+    path = find_weights(weights, tracker)
+    if path is None:
+        raise ToolkitError(f"{tracker} needs the authors' weights: {MODEL_ZOO}; pass --weights FILE, or set "
+                           f"{WEIGHTS_ENV} to the file or to a folder holding {ZOO_NAMES[tracker][0]}")
+    file = Path(path)
+    if not file.is_file():
+        raise ToolkitError(f"{tracker} weights file not found", file)
+    obj = _torch_load(file)
+    state = obj.get("net", obj) if isinstance(obj, dict) else None
+    if not isinstance(state, dict) or not all(isinstance(v, torch.Tensor) for v in state.values()):
+        raise ToolkitError(f"{tracker}: expected pytracking's {{'net': state_dict}} or a bare state dict of tensors",
+                           file)
+    if state and all(k.startswith("module.") for k in state):  # saved from DataParallel
+        state = {k[len("module."):]: v for k, v in state.items()}
+    expected = net.state_dict()
+    missing = sorted(set(expected) - set(state))
+    unexpected = sorted(set(state) - set(expected))
+    if missing or unexpected:
+        def show(keys):
+            return ", ".join(keys[:5]) + (f" … ({len(keys)} in all)" if len(keys) > 5 else "")
+
+        parts = ([f"missing keys: {show(missing)}"] if missing else []) + \
+                ([f"unexpected keys: {show(unexpected)}"] if unexpected else [])
+        raise ToolkitError(f"{tracker}: checkpoint does not match the {tracker} network ({'; '.join(parts)})", file)
+    converted = {}
+    for key, ref in expected.items():
+        value = state[key]
+        if tuple(value.shape) != tuple(ref.shape):
+            raise ToolkitError(f"{tracker}: {key} has shape {tuple(value.shape)}, expected {tuple(ref.shape)}", file)
+        if ref.is_floating_point():
+            if not value.is_floating_point():
+                raise ToolkitError(f"{tracker}: {key} is {value.dtype}, expected a float tensor", file)
+            value = value.to(torch.float32)
+        converted[key] = value.to(ref.dtype)
+    net.load_state_dict(converted, strict=True)
+    return str(file)
