@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from datasets.base import Dataset, Sequence
+from toolkit.core.paths import SHARED_DATA, SHARED_REFERENCE
 from toolkit.evaluation import reference
 from toolkit.evaluation.conventions import get_convention
 from toolkit.io import atomic_write_text, format_boxes
@@ -115,16 +116,6 @@ def matmul_gflops(size: int = 2048, repeat: int = 5) -> float:
         torch.mm(a, b)
         times.append(time.perf_counter() - start)
     return 2 * size ** 3 / float(np.median(times)) / 1e9
-
-
-def _median_ms(fn, repeat: int) -> float:
-    fn()
-    times = []
-    for _ in range(repeat):
-        start = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - start)
-    return float(np.median(times)) * 1000
 
 
 def _best_ms(fn, repeat: int) -> float:
@@ -242,8 +233,6 @@ def _enlightengan_weights() -> str | None:
     from toolkit.cache import cache_dir
 
     found = EnlightenGAN.default_weights()
-    from toolkit.core.paths import SHARED_REFERENCE
-
     script = SHARED_REFERENCE / "enlightengan" / "make_weights.py"
     if found or not script.is_file():
         return found
@@ -310,7 +299,7 @@ def _lime_line(patch, repeat: int) -> None:
 
     from enhancers.lime import LIME
 
-    night = Path(__file__).resolve().parents[2] / "shared" / "data" / "uavdark135_person11" / "00001.jpg"
+    night = SHARED_DATA / "uavdark135_person11" / "00001.jpg"
     lime, source = LIME(), "random patch"
     if night.is_file():  # a real night frame (UAVDark135 person11, 1280×720) and a native-resolution crop
         full = cv2.imread(str(night))
@@ -336,7 +325,7 @@ def bench_lime(repeat: int = 5) -> int:
     from enhancers.lime import LIME
     from enhancers.lime import solver as lime_solver
 
-    shared = Path(__file__).resolve().parents[2] / "shared" / "data"
+    shared = SHARED_DATA
     lime_dir, night_dir = shared / "lime_lowlight", shared / "uavdark135_person11"
     if not lime_dir.is_dir() or not night_dir.is_dir():
         print(f"lime: reference images not found under {shared}")
