@@ -17,7 +17,7 @@ from typing import Iterable
 
 import numpy as np
 
-from toolkit.errors import ToolkitError
+from toolkit.core.errors import ToolkitError
 
 #: The 12 attributes of UAV123 in the order of its ``att/<seq>.txt`` files.
 UAV123_ATTRIBUTES = ("SV", "ARC", "LR", "FM", "FOC", "POC", "OV", "BC", "IV", "VC", "CM", "SOB")

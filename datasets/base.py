@@ -14,7 +14,7 @@ from typing import Iterator, Optional
 import cv2
 import numpy as np
 
-from toolkit.errors import ToolkitError
+from toolkit.core.errors import ToolkitError
 
 IMAGE_EXTENSIONS = (".jpg", ".jpeg", ".png", ".bmp", ".tif", ".tiff", ".webp")
 
@@ -171,7 +171,7 @@ class SameSize:
 def read_ground_truth(path: Path) -> np.ndarray:
     """A sequence's N×4 ground truth; an empty file is an error of its own (it would otherwise be
     reported as a length mismatch of each result file)."""
-    from toolkit.io import read_boxes
+    from toolkit.core.io import read_boxes
 
     boxes = read_boxes(path)
     if not len(boxes):

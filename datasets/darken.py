@@ -22,9 +22,9 @@ import numpy as np
 from datasets.attributes import derived_attributes
 from datasets.base import Dataset, Sequence
 from datasets.camera import NightCamera
-from toolkit.cache import build_once
-from toolkit.errors import ToolkitError
-from toolkit.io import atomic_write_json, atomic_write_text, format_boxes
+from toolkit.core.cache import build_once
+from toolkit.core.errors import ToolkitError
+from toolkit.core.io import atomic_write_json, atomic_write_text, format_boxes
 
 DEFAULT_EXPOSURE = (7.0, 13.0)  # UAVDark135 person11: 7.0-12.3 per frame
 

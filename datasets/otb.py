@@ -13,8 +13,8 @@ from pathlib import Path
 
 from datasets.attributes import find_attributes
 from datasets.base import Dataset, Sequence, read_ground_truth, require_root
-from toolkit.errors import ToolkitError
-from toolkit.registry import register_dataset
+from toolkit.core.errors import ToolkitError
+from toolkit.core.registry import register_dataset
 
 #: OTB-2015 sequences whose annotation starts later than the first image (first frame, 1-based).
 OTB_FIRST_FRAMES = {"David": 300, "BlurCar1": 247, "BlurCar3": 3, "BlurCar4": 18}

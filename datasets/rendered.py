@@ -16,9 +16,9 @@ import cv2
 import numpy as np
 
 from datasets.uavdark import load_data_seq_layout
-from toolkit.cache import build_once, cache_dir
-from toolkit.io import atomic_write_text, format_boxes
-from toolkit.registry import register_dataset
+from toolkit.core.cache import build_once, cache_dir
+from toolkit.core.io import atomic_write_text, format_boxes
+from toolkit.core.registry import register_dataset
 
 RENDER_VERSION = 2  # bump when the pictures change, so stale caches are not reused
 

@@ -32,10 +32,10 @@ import numpy as np
 from datasets.attributes import derived_attributes
 from datasets.base import Dataset, Sequence, list_images
 from datasets.camera import SRGB_TO_LINEAR, NightCamera, encode_srgb8, lamp_pools
-from toolkit.cache import build_once, cache_dir
-from toolkit.errors import ToolkitError
-from toolkit.io import atomic_write_text, format_boxes, read_boxes
-from toolkit.registry import register_dataset
+from toolkit.core.cache import build_once, cache_dir
+from toolkit.core.errors import ToolkitError
+from toolkit.core.io import atomic_write_text, format_boxes, read_boxes
+from toolkit.core.registry import register_dataset
 
 VERSION = 1  # bump whenever rendering or geometry changes, so stale caches are not reused
 FRAME_SIZE = (640, 360)

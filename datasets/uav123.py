@@ -17,8 +17,8 @@ from pathlib import Path
 
 from datasets.attributes import find_attributes
 from datasets.base import Dataset, Sequence, read_ground_truth, require_root
-from toolkit.errors import ToolkitError
-from toolkit.registry import register_dataset
+from toolkit.core.errors import ToolkitError
+from toolkit.core.registry import register_dataset
 
 #: First frame (1-based, 30 fps) of each part of a split folder, from UAV123's configuration.
 SPLITS_30FPS = {

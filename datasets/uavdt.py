@@ -10,8 +10,8 @@ from pathlib import Path
 
 from datasets.attributes import find_attributes
 from datasets.base import Dataset, Sequence, read_ground_truth, require_root
-from toolkit.errors import ToolkitError
-from toolkit.registry import register_dataset
+from toolkit.core.errors import ToolkitError
+from toolkit.core.registry import register_dataset
 
 SUFFIX = "_gt.txt"
 

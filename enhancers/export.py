@@ -26,9 +26,9 @@ import numpy as np
 import torch
 from torch import nn
 
-from toolkit.cache import cache_dir
-from toolkit.errors import ToolkitError
-from toolkit.io import atomic_write_bytes
+from toolkit.core.cache import cache_dir
+from toolkit.core.errors import ToolkitError
+from toolkit.core.io import atomic_write_bytes
 
 OPSET = 17
 EXPORT_VERSION = 1  # bump when the exported graph changes: it keys the onnxruntime backend's cache

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from enhancers.base import Enhancer
-from toolkit.registry import register_enhancer
+from toolkit.core.registry import register_enhancer
 
 
 @register_enhancer("identity")

@@ -21,7 +21,7 @@ from torch import nn
 
 from enhancers.base import Enhancer
 from toolkit.core.weights import load_weights
-from toolkit.errors import ToolkitError
+from toolkit.core.errors import ToolkitError
 
 BACKENDS = ("torch", "onnxruntime")  # who estimates the maps; the iterations are ours (torch or numba)
 

@@ -76,8 +76,8 @@ def assert_killed_run_resumes(cmd: list[str], folder: Path, timeout: float) -> N
     import time
 
     from toolkit.cli import main
-    from toolkit.io import read_boxes
-    from toolkit.registry import create_dataset
+    from toolkit.core.io import read_boxes
+    from toolkit.core.registry import create_dataset
 
     assert cmd[:4] == [sys.executable, "-m", "toolkit", "run"]
     proc = subprocess.Popen(cmd, cwd=REPO, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)

@@ -18,7 +18,7 @@ from datasets.base import Dataset, Sequence
 from toolkit.core.paths import SHARED_DATA, SHARED_REFERENCE
 from toolkit.evaluation import reference
 from toolkit.evaluation.conventions import get_convention
-from toolkit.io import atomic_write_text, format_boxes
+from toolkit.core.io import atomic_write_text, format_boxes
 
 
 def synthetic_results(sequences: int, frames: int, runs: int, seed: int = 0):
@@ -230,7 +230,7 @@ def _enlightengan_weights() -> str | None:
     import sys
 
     from enhancers.enlightengan import EnlightenGAN
-    from toolkit.cache import cache_dir
+    from toolkit.core.cache import cache_dir
 
     found = EnlightenGAN.default_weights()
     script = SHARED_REFERENCE / "enlightengan" / "make_weights.py"

@@ -23,8 +23,8 @@ from typing import Optional
 
 import numpy as np
 
-from toolkit.errors import ToolkitError
-from toolkit.io import read_boxes
+from toolkit.core.errors import ToolkitError
+from toolkit.core.io import read_boxes
 
 #: the full benchmark the projection is for (Ye et al., UAVDark135: 135 sequences, 125,466 frames)
 UAVDARK135_SEQUENCES, UAVDARK135_FRAMES = 135, 125_466
@@ -32,7 +32,7 @@ PROJECTION_NODES = (1, 2, 4, 8, 16, 32)
 
 
 def _grid_dataset(dataset: Optional[str], root: Optional[Path], sequences: int, frames: int):
-    from toolkit.registry import create_dataset
+    from toolkit.core.registry import create_dataset
 
     if dataset is None:
         return create_dataset("rendered", sequences=sequences, frames=frames, night=True)

@@ -20,7 +20,7 @@ import cv2
 import numpy as np
 
 from toolkit.core.paths import SHARED
-from toolkit.registry import ENHANCERS, create_enhancer, create_tracker
+from toolkit.core.registry import ENHANCERS, create_enhancer, create_tracker
 from toolkit.runner import _TimedEnhancer
 from trackers.siamese import find_weights
 
@@ -40,7 +40,7 @@ def _dimp_standin(name: str) -> str:
 
     import torch
 
-    from toolkit.cache import build_once, cache_dir
+    from toolkit.core.cache import build_once, cache_dir
 
     def build(folder: Path) -> None:
         spec = importlib.util.spec_from_file_location("dimp_make_weights", DIMP_REFERENCE / "make_weights.py")

@@ -11,7 +11,7 @@ import sys
 from typing import Optional
 
 from toolkit.commands import COMMANDS, flags
-from toolkit.errors import ToolkitError
+from toolkit.core.errors import ToolkitError
 
 
 def build_parser() -> argparse.ArgumentParser:

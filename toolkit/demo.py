@@ -20,7 +20,7 @@ from typing import Optional
 from toolkit.evaluation.report import add_gap_recovered, evaluate, save_report
 from toolkit.evaluation.tables import to_markdown, write_tables
 from toolkit.plots import plot_report
-from toolkit.registry import ENHANCERS, TRACKERS, create_dataset
+from toolkit.core.registry import ENHANCERS, TRACKERS, create_dataset
 from toolkit.report_site import ReportSource, build_site
 from toolkit.runner import RunSpec, run
 

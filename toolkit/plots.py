@@ -19,7 +19,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from toolkit.io import atomic_write_bytes, safe_component  # noqa: E402
+from toolkit.core.io import atomic_write_bytes, safe_component  # noqa: E402
 
 LINE_STYLES = ["-", "--", "-.", ":", (0, (5, 1)), (0, (3, 1, 1, 1, 1, 1))]
 

@@ -28,8 +28,8 @@ from typing import Callable, Optional
 
 import numpy as np
 
-from toolkit.errors import ToolkitError
-from toolkit.registry import accepts_parameter
+from toolkit.core.errors import ToolkitError
+from toolkit.core.registry import accepts_parameter
 from toolkit.runner import FILE_PARAMS, THREAD_VARIABLES, Job, JobFailure, Plan, RunSpec, SequenceResult
 
 INSTALL_HINT = 'pip install ".[ray]"'
@@ -106,7 +106,7 @@ class ShippedFiles:
         A copy already there is used only when its content hashes to what was shipped: its name is
         predictable (the digest), so size alone would trust a planted file; anything else is rewritten.
         """
-        from toolkit.io import atomic_write_bytes, safe_component
+        from toolkit.core.io import atomic_write_bytes, safe_component
 
         base = node_weights_dir() / self.digest
         folder = base / safe_component(self.name, "weights") if self.is_dir else base
@@ -175,7 +175,7 @@ class TaskError:
 
 def _user_plugins(specs: list[RunSpec]) -> list[tuple[str, str, Callable]]:
     """Plug-ins registered in this process at run time: a worker cannot discover them, so they travel."""
-    from toolkit.registry import ENHANCERS, TRACKERS
+    from toolkit.core.registry import ENHANCERS, TRACKERS
 
     found = []
     for spec in specs:
@@ -187,7 +187,7 @@ def _user_plugins(specs: list[RunSpec]) -> list[tuple[str, str, Callable]]:
 
 
 def _register(plugins: list[tuple[str, str, Callable]]) -> None:
-    from toolkit.registry import ENHANCERS, TRACKERS
+    from toolkit.core.registry import ENHANCERS, TRACKERS
 
     for kind, name, factory in plugins:
         registry = TRACKERS if kind == "tracker" else ENHANCERS

@@ -42,9 +42,9 @@ import numpy as np
 
 from datasets.base import Dataset, Sequence
 from toolkit import __version__
-from toolkit.errors import ToolkitError
-from toolkit.io import atomic_write_text, format_boxes, read_boxes, safe_component
-from toolkit.registry import create_enhancer, create_tracker
+from toolkit.core.errors import ToolkitError
+from toolkit.core.io import atomic_write_text, format_boxes, read_boxes, safe_component
+from toolkit.core.registry import create_enhancer, create_tracker
 from trackers.base import check_init_box
 
 MODES = ("patch", "roi", "frame")
@@ -321,7 +321,7 @@ def write_run_metadata(folder: Path, dataset: Dataset, spec: RunSpec, mode: str,
     atomic_write_text(folder / "run.json", json.dumps(meta, indent=2, default=str, allow_nan=False) + "\n")
 
 
-#: the temporaries :func:`toolkit.io.atomic_write_bytes` leaves when killed while writing a result
+#: the temporaries :func:`toolkit.core.io.atomic_write_bytes` leaves when killed while writing a result
 #: file or run.json (mkstemp adds 8 characters); a ``.tmp`` file of another name is not ours to delete
 _OWN_TEMPORARY = re.compile(r"\.(?:.+\.txt|run\.json)\.[A-Za-z0-9_]{8}\.tmp")
 
@@ -362,7 +362,7 @@ def run_config(dataset: Dataset, spec: RunSpec, mode: str, weights: dict[str, st
     The toolkit's version is left out on purpose: an upgrade does not invalidate every result.
     ``digests``: path → digest already computed in this planning (a grid shares its weights files).
     """
-    from toolkit.registry import accepts_parameter
+    from toolkit.core.registry import accepts_parameter
 
     digests = {} if digests is None else digests
 

@@ -25,8 +25,8 @@ from typing import Iterator, Optional
 
 import numpy as np
 
-from toolkit.errors import ToolkitError
-from toolkit.io import atomic_write_text, format_boxes
+from toolkit.core.errors import ToolkitError
+from toolkit.core.io import atomic_write_text, format_boxes
 
 DEFAULT_BUDGET_MS = 33.0
 STAGES = ("decode", "enhancer", "tracker", "total")

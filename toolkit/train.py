@@ -42,8 +42,8 @@ import torch
 from torch import nn
 
 from datasets.base import IMAGE_EXTENSIONS, read_image
-from toolkit.errors import ToolkitError
-from toolkit.io import atomic_write_bytes, atomic_write_json
+from toolkit.core.errors import ToolkitError
+from toolkit.core.io import atomic_write_bytes, atomic_write_json
 
 #: the authors' settings (DarkLighter ``lowlight_train.py``; Zero-DCE's uses batch 8): used on CUDA
 AUTHORS_DEFAULTS = {"batch": 32, "crop": 256}
@@ -91,7 +91,7 @@ def recipe_for(name: str) -> Recipe:
     trainable without an edit here."""
     import importlib
 
-    from toolkit.registry import ENHANCERS
+    from toolkit.core.registry import ENHANCERS
 
     module_name = getattr(ENHANCERS.get(name).factory, "training_recipe", None)
     if module_name is None:
@@ -101,7 +101,7 @@ def recipe_for(name: str) -> Recipe:
 
 
 def trainable_enhancers() -> list[str]:
-    from toolkit.registry import ENHANCERS
+    from toolkit.core.registry import ENHANCERS
 
     return [e.name for e in ENHANCERS if getattr(e.factory, "training_recipe", None)]
 

@@ -44,7 +44,7 @@ def check_init_box(box: Sequence[float], frame_shape: Sequence[int]) -> Box:
     """The initial box as floats, or a one-line error: it must be finite with w, h > 0, overlap the
     frame, and be at most twice the frame's size (trackers crop around it: a 1e12-px box exhausts
     memory inside OpenCV, and a box off the frame trips OpenCV's assertions or tracks nothing)."""
-    from toolkit.errors import ToolkitError
+    from toolkit.core.errors import ToolkitError
 
     try:
         x, y, w, h = (float(v) for v in box)

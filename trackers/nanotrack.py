@@ -32,8 +32,8 @@ from typing import Optional
 import numpy as np
 
 from toolkit.core.paths import SHARED_REFERENCE
-from toolkit.errors import ToolkitError
-from toolkit.registry import register_tracker
+from toolkit.core.errors import ToolkitError
+from toolkit.core.registry import register_tracker
 from trackers.siamese import WEIGHTS_ENV, SiameseConfig, SiameseTracker, hanning_window, softmax_foreground
 
 BACKBONE, HEAD = "nanotrack_backbone_sim.onnx", "nanotrack_head_sim.onnx"

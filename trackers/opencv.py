@@ -13,8 +13,8 @@ from typing import Callable, Sequence
 import cv2
 import numpy as np
 
-from toolkit.errors import ToolkitError
-from toolkit.registry import register_tracker
+from toolkit.core.errors import ToolkitError
+from toolkit.core.registry import register_tracker
 from trackers.base import Box, Tracker
 
 

@@ -44,7 +44,7 @@ from typing import Optional, Sequence
 import cv2
 import numpy as np
 
-from toolkit.errors import ToolkitError
+from toolkit.core.errors import ToolkitError
 from trackers.base import Box, Tracker
 
 

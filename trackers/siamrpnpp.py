@@ -15,7 +15,7 @@ from typing import Optional
 
 import numpy as np
 
-from toolkit.registry import register_tracker
+from toolkit.core.registry import register_tracker
 from trackers.siamese import SiameseConfig, TorchSiameseTracker, decode_anchor_deltas, hanning_window, \
     softmax_foreground
 

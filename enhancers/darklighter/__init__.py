@@ -14,7 +14,7 @@ from enhancers.darklighter.model import MENet
 from enhancers.learned import LearnedEnhancer
 from toolkit.core.paths import SHARED_REFERENCE
 from toolkit.core.weights import find_weights
-from toolkit.registry import register_enhancer
+from toolkit.core.registry import register_enhancer
 
 __all__ = ["DarkLighter", "MENet"]
 

@@ -37,7 +37,7 @@ import torch.nn.functional as F
 from torch import nn
 
 from toolkit.core.weights import check_weight_values, load_failure
-from toolkit.errors import ToolkitError
+from toolkit.core.errors import ToolkitError
 
 #: loss weights of ``lowlight_train.py`` (what the released Epoch193.pth was trained with)
 CODE_WEIGHTS = {"ill": 1600.0, "col": 50.0, "cen": 10.0, "sem": 0.001, "noi": 50.0}

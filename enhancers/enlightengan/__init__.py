@@ -31,8 +31,8 @@ from enhancers.enlightengan.model import (MACS_PER_PIXEL, EnlightenGANGenerator,
                                           saved_image, upsample)
 from toolkit.core.paths import SHARED_REFERENCE
 from toolkit.core.weights import DENORMAL_FLUSH, find_weights, read_state_dict
-from toolkit.errors import ToolkitError
-from toolkit.registry import register_enhancer
+from toolkit.core.errors import ToolkitError
+from toolkit.core.registry import register_enhancer
 
 __all__ = ["EnlightenGAN", "EnlightenGANGenerator", "load_generator"]
 

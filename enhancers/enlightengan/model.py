@@ -23,7 +23,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from toolkit.errors import ToolkitError
+from toolkit.core.errors import ToolkitError
 
 #: (name, in, out) of every 3×3 conv followed by LeakyReLU and BatchNorm, in the authors' order
 BLOCKS = [("1_1", 4, 32), ("1_2", 32, 32), ("2_1", 32, 64), ("2_2", 64, 64), ("3_1", 64, 128),

@@ -28,8 +28,8 @@ import numpy as np
 
 from enhancers.base import Enhancer
 from enhancers.lime.solver import SOLVERS, STRATEGIES, refine_illumination
-from toolkit.errors import ToolkitError
-from toolkit.registry import register_enhancer
+from toolkit.core.errors import ToolkitError
+from toolkit.core.registry import register_enhancer
 
 
 MAX_PIXELS = 16_000_000

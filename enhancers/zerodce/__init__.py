@@ -20,7 +20,7 @@ from torch import nn
 from enhancers.learned import LearnedEnhancer, apply_upsampled_maps
 from toolkit.core.paths import SHARED_REFERENCE
 from toolkit.core.weights import find_weights
-from toolkit.registry import register_enhancer
+from toolkit.core.registry import register_enhancer
 
 ITERATIONS = 8
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 from typing import Optional
 
 from enhancers.zerodce import DCENet as model_class  # noqa: F401 (the recipe's network)
-from toolkit.errors import ToolkitError
+from toolkit.core.errors import ToolkitError
 
 
 def make_loss(vgg_weights: Optional[str], loss_weights: str):

@@ -10,7 +10,7 @@ import numpy as np
 
 from datasets.camera import SRGB_TO_LINEAR, NightCamera, encode_srgb8, frame_statistics, linear_to_srgb
 from toolkit.cli import main
-from toolkit.registry import create_dataset
+from toolkit.core.registry import create_dataset
 
 
 def test_srgb_lookup_matches_the_formula():

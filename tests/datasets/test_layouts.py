@@ -13,8 +13,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from toolkit.errors import ToolkitError
-from toolkit.registry import DATASETS, create_dataset
+from toolkit.core.errors import ToolkitError
+from toolkit.core.registry import DATASETS, create_dataset
 
 
 def _link_frames(source: Path, target: Path, count: int | None = None, names=None) -> None:

@@ -9,9 +9,9 @@ import pytest
 
 from datasets.camera import frame_statistics
 from datasets.synthdark import FRAME_SIZE, RECIPES, make_geometry, render_sequence
-from toolkit.errors import ToolkitError
+from toolkit.core.errors import ToolkitError
 from toolkit.evaluation.report import evaluate
-from toolkit.registry import create_dataset
+from toolkit.core.registry import create_dataset
 from toolkit.runner import RunSpec, run
 
 # a car, a fast car (FM, IV), a car with IV and a person: about 530 frames per twin

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from toolkit.errors import ToolkitError
-from toolkit.registry import create_dataset
+from toolkit.core.errors import ToolkitError
+from toolkit.core.registry import create_dataset
 
 
 def test_loads_uav123_mini(uav123_mini):

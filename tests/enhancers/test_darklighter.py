@@ -13,7 +13,7 @@ from enhancers.learned import DEAD_WEIGHT, FastConvGraph, to_network_input
 from toolkit.core.weights import load_weights
 from tests.conftest import shared_path
 from toolkit.cli import main
-from toolkit.errors import ToolkitError
+from toolkit.core.errors import ToolkitError
 
 
 @pytest.fixture(scope="module")

@@ -28,7 +28,7 @@ import torch
 from enhancers.enlightengan import EnlightenGAN, EnlightenGANGenerator, load_generator
 from enhancers.enlightengan.model import attention_map, network_input, saved_image
 from tests.conftest import shared_path
-from toolkit.errors import ToolkitError
+from toolkit.core.errors import ToolkitError
 
 SMALL = ["crop127x127", "crop255x143", "crop145x160", "wide2403x37", "lime6"]
 LARGE = ["lime4", "lime2", "lime10", "uav00001_1280x720", "uav00001"]
@@ -291,7 +291,7 @@ def test_bounded_frames_apply_the_low_resolution_residual(golden, weights):
 
 
 def test_registered_with_weights_and_map_size_parameters(weights):
-    from toolkit.registry import accepts_parameter, create_enhancer
+    from toolkit.core.registry import accepts_parameter, create_enhancer
 
     enhancer = create_enhancer("enlightengan", weights=str(weights["identity"]), map_size=0)
     assert isinstance(enhancer, EnlightenGAN) and enhancer.map_size is None and enhancer.learned
@@ -347,8 +347,8 @@ def test_toolkit_track_in_every_mode(golden, weights, tmp_path, tracker, mode, c
     import cv2
 
     from toolkit.cli import main
-    from toolkit.io import read_boxes
-    from toolkit.registry import TRACKERS
+    from toolkit.core.io import read_boxes
+    from toolkit.core.registry import TRACKERS
 
     if not TRACKERS.get(tracker).availability()[0]:
         pytest.skip(f"{tracker} not runnable here")

@@ -16,7 +16,7 @@ from enhancers.learned import to_network_input
 from enhancers.zerodce import ZeroDCE
 from tests.conftest import shared_path
 from toolkit.cli import main
-from toolkit.errors import ToolkitError
+from toolkit.core.errors import ToolkitError
 
 MODELS = {"darklighter": (DarkLighter, "official_Epoch193.pth"), "zerodce": (ZeroDCE, "official_Epoch99.pth")}
 

@@ -11,8 +11,8 @@ import scipy.sparse.linalg  # noqa: F401  (sp.linalg)
 from enhancers.lime import LIME
 from enhancers.lime import solver as S
 from tests.conftest import shared_path
-from toolkit.errors import ToolkitError
-from toolkit.registry import create_enhancer
+from toolkit.core.errors import ToolkitError
+from toolkit.core.registry import create_enhancer
 
 LIME_IMAGES = ["1", "2", "3", "4", "6", "7", "8", "9", "10"]
 # long side of the downscaled copies: keeps the direct reference well under a second per image

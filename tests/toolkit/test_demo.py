@@ -17,7 +17,7 @@ import pytest
 
 from toolkit.cli import main
 from toolkit.demo import QUICK_SEQUENCES, demo
-from toolkit.registry import create_dataset
+from toolkit.core.registry import create_dataset
 from toolkit.runner import RunSpec, run
 
 REPO = Path(__file__).resolve().parents[2]

@@ -22,9 +22,9 @@ import tests.conftest as conftest
 from tests.conftest import REPO, require_module, shared_path
 from tests.toolkit.evaluation.helpers import BASE, OURS, REF, fake_report, make_root, write_run
 from toolkit.cli import build_parser, main
-from toolkit.errors import ToolkitError
-from toolkit.io import read_boxes
-from toolkit.registry import DATASETS, ENHANCERS, TRACKERS, create_dataset, create_enhancer
+from toolkit.core.errors import ToolkitError
+from toolkit.core.io import read_boxes
+from toolkit.core.registry import DATASETS, ENHANCERS, TRACKERS, create_dataset, create_enhancer
 
 OUR_WEIGHTS = {"darklighter": REPO / "enhancers" / "darklighter" / "weights" / "darklighter_synthdark_s350.pth",
                "zerodce": REPO / "enhancers" / "zerodce" / "weights" / "zerodce_synthdark_s350.pth"}
@@ -75,7 +75,7 @@ def one_line_error(capsys) -> str:
 
 # -- environment variables ------------------------------------------------------------------------
 def test_toolkit_cache_holds_generated_data_and_defaults_to_home_cache(tmp_path, monkeypatch):
-    from toolkit.cache import cache_dir
+    from toolkit.core.cache import cache_dir
 
     monkeypatch.setenv("TOOLKIT_CACHE", str(tmp_path / "mine"))
     assert cache_dir("x") == tmp_path / "mine" / "x"

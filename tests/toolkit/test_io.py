@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from toolkit.errors import ToolkitError
-from toolkit.io import atomic_write_text, format_boxes, read_boxes
+from toolkit.core.errors import ToolkitError
+from toolkit.core.io import atomic_write_text, format_boxes, read_boxes
 
 
 def test_separators_blank_lines_and_nan(tmp_path):
@@ -61,7 +61,7 @@ def test_atomic_writes_get_the_usual_file_mode(tmp_path):
 
     old = os.umask(0o027)
     try:
-        import toolkit.io as io_module
+        import toolkit.core.io as io_module
 
         saved, io_module._UMASK = io_module._UMASK, 0o027
         atomic_write_text(tmp_path / "a.txt", "1\n")

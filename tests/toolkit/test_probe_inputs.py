@@ -291,7 +291,7 @@ def test_train_resume_with_the_payload_in_the_checkpoint(tmp_path, capsys):
 
 def test_lime_refuses_images_over_its_pixel_limit():
     from enhancers.lime import LIME
-    from toolkit.errors import ToolkitError
+    from toolkit.core.errors import ToolkitError
 
     image = np.zeros((30, 40, 3), np.uint8)
     with pytest.raises(ToolkitError, match=r"lime: a 40×30 image is over its limit of 0.001 M pixels"):
@@ -301,7 +301,7 @@ def test_lime_refuses_images_over_its_pixel_limit():
 
 def test_every_json_written_is_strict(tmp_path):
     """NaN and inf become null: Python's default writes bare NaN tokens that strict readers refuse."""
-    from toolkit.io import atomic_write_json
+    from toolkit.core.io import atomic_write_json
 
     atomic_write_json(tmp_path / "a.json", {"auc": float("nan"), "curve": [1.0, float("inf")], "n": 3})
 

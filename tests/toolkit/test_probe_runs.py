@@ -25,9 +25,9 @@ import pytest
 from datasets.base import Dataset
 from tests.conftest import REPO, assert_killed_run_resumes
 from toolkit.cli import main
-from toolkit.errors import ToolkitError
-from toolkit.io import read_boxes
-from toolkit.registry import ENHANCERS, TRACKERS, create_dataset
+from toolkit.core.errors import ToolkitError
+from toolkit.core.io import read_boxes
+from toolkit.core.registry import ENHANCERS, TRACKERS, create_dataset
 from toolkit.runner import RunSpec, run
 
 
@@ -102,7 +102,7 @@ def check_sequence_name_dotdot(c: Ctx):
 def check_plugin_name_dotdot(c: Ctx):
     from trackers.opencv import KCFTracker
 
-    from toolkit.registry import Entry
+    from toolkit.core.registry import Entry
 
     name = "../../../escaped_tracker"
     with pytest.raises(ToolkitError, match="cannot be a file name"):  # refused at registration

@@ -9,8 +9,8 @@ import textwrap
 
 import pytest
 
-from toolkit.errors import DuplicateNameError, ToolkitError, UnknownNameError
-from toolkit.registry import ENHANCERS, TRACKERS, Registry, create_enhancer, create_tracker
+from toolkit.core.errors import DuplicateNameError, ToolkitError, UnknownNameError
+from toolkit.core.registry import ENHANCERS, TRACKERS, Registry, create_enhancer, create_tracker
 from tests.conftest import REPO
 
 
@@ -79,7 +79,7 @@ def test_entry_point_plugin_is_discovered(tmp_path):
     out = subprocess.run([sys.executable, "-m", "toolkit", "list", "enhancers"], env=env,
                          capture_output=True, text=True, check=True).stdout
     assert "brighten2x" in out and "entry point night-plugin" in out
-    code = ("from toolkit.registry import create_enhancer; import numpy as np;"
+    code = ("from toolkit.core.registry import create_enhancer; import numpy as np;"
             "print(int(create_enhancer('brighten2x')(np.full((2, 3, 3), 60, np.uint8)).max()))")
     assert subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
                           check=True).stdout.strip() == "120"
@@ -105,7 +105,7 @@ def test_a_broken_plugin_is_skipped_with_one_warning(tmp_path):
     warnings = [line for line in done.stderr.splitlines() if "warning" in line]
     assert len(warnings) == 1 and "Traceback" not in done.stderr
     assert "'broken'" in warnings[0] and "broken-plugin" in warnings[0] and "ModuleNotFoundError" in warnings[0]
-    run = subprocess.run([sys.executable, "-c", "from toolkit.registry import create_enhancer; "
+    run = subprocess.run([sys.executable, "-c", "from toolkit.core.registry import create_enhancer; "
                           "print(create_enhancer('identity').name)"], env=env, capture_output=True, text=True)
     assert run.returncode == 0 and run.stdout.strip() == "identity"
 
@@ -113,7 +113,7 @@ def test_a_broken_plugin_is_skipped_with_one_warning(tmp_path):
 def test_a_plugin_taking_a_builtin_name_is_one_line_naming_both(tmp_path):
     env = _fake_distribution(tmp_path, "clash-plugin", "clash_plugin", '''
         from enhancers.base import Enhancer
-        from toolkit.registry import register_enhancer
+        from toolkit.core.registry import register_enhancer
 
         @register_enhancer("lime")
         class MyLime(Enhancer):

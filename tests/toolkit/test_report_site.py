@@ -22,7 +22,7 @@ import pytest
 
 from toolkit.cli import main
 from toolkit.evaluation.report import evaluate, save_report
-from toolkit.registry import create_dataset
+from toolkit.core.registry import create_dataset
 from toolkit.report_site import build, frames
 from toolkit.runner import RunSpec, run
 
@@ -159,12 +159,12 @@ def test_names_from_dataset_files_become_safe_distinct_file_names():
 def test_enhanced_views_are_cached(scored, site, tmp_path, monkeypatch):
     _, runs_dir, _ = scored
     first = site
-    import toolkit.registry
+    import toolkit.core.registry
 
     def no_enhancer(*args, **kwargs):
         raise AssertionError("the enhanced views should come from the cache")
 
-    monkeypatch.setattr(toolkit.registry, "create_enhancer", no_enhancer)
+    monkeypatch.setattr(toolkit.core.registry, "create_enhancer", no_enhancer)
     second = tmp_path / "b"
     assert main(["report", str(runs_dir), "--out", str(second)]) == 0
     enhanced = sorted(p.relative_to(first) for p in first.rglob("*_lime.jpg"))

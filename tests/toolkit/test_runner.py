@@ -10,8 +10,8 @@ import pytest
 
 from tests.conftest import assert_killed_run_resumes
 from toolkit.cli import main
-from toolkit.io import read_boxes
-from toolkit.registry import create_dataset
+from toolkit.core.io import read_boxes
+from toolkit.core.registry import create_dataset
 from toolkit.runner import RunSpec, feather_blend, roi_window, run
 
 
@@ -145,7 +145,7 @@ def test_unreadable_frame_is_named(capsys, tmp_path):
 
 def test_frame_mode_runs_of_one_enhancer_share_a_pass(rendered, tmp_path):
     from enhancers.base import Enhancer
-    from toolkit.registry import ENHANCERS, register_enhancer
+    from toolkit.core.registry import ENHANCERS, register_enhancer
 
     calls = []
 

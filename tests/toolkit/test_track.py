@@ -18,7 +18,7 @@ import pytest
 
 from tests.conftest import shared_path
 from toolkit.cli import main
-from toolkit.io import format_boxes, read_boxes
+from toolkit.core.io import format_boxes, read_boxes
 from toolkit.runner import RunSpec, run
 
 COMBOS = [("nanotrack", "identity", "patch"), ("nanotrack", "darklighter", "patch"),
@@ -57,7 +57,7 @@ def night(tmp_path_factory):
     """Darkened uav123_mini S0601: its frames, ground truth, a video of them, and the video decoded back."""
     from datasets.darken import darken_dataset
     from datasets.base import list_images, read_image
-    from toolkit.registry import create_dataset
+    from toolkit.core.registry import create_dataset
 
     tmp = tmp_path_factory.mktemp("night")
     root = darken_dataset(create_dataset("uavdark135", root=shared_path("data", "uav123_mini")).select(["S0601"]),
@@ -119,7 +119,7 @@ def test_track_on_person11_video_writes_parseable_outputs(person11, tmp_path, ca
 
 @pytest.mark.parametrize("tracker,enhancer,mode", COMBOS)
 def test_boxes_on_darkened_video_equal_toolkit_run(night, tmp_path, capsys, tracker, enhancer, mode):
-    from toolkit.registry import create_dataset
+    from toolkit.core.registry import create_dataset
 
     init = box_arg(night["gt"][0])
     spec = RunSpec(tracker, enhancer, mode=mode)
@@ -138,7 +138,7 @@ def test_boxes_on_darkened_video_equal_toolkit_run(night, tmp_path, capsys, trac
 
 
 def test_onnxruntime_backend_tracks_like_run_and_like_torch(night, tmp_path, capsys):
-    from toolkit.registry import create_dataset
+    from toolkit.core.registry import create_dataset
 
     init = box_arg(night["gt"][0])
     assert track(night["frames_dir"], "nanotrack", "darklighter", "patch", init, tmp_path / "ort",

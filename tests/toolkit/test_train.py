@@ -14,7 +14,7 @@ import torch
 from toolkit.core.weights import load_weights
 from tests.conftest import shared_path
 from toolkit.cli import main
-from toolkit.errors import ToolkitError
+from toolkit.core.errors import ToolkitError
 from toolkit.train import (recipe_for, BatchSchedule, TrainConfig, TrainingImages, card_path, checkpoint_path,
                            train)
 
@@ -109,7 +109,7 @@ def test_resume_continues_the_step_counter_and_matches_an_uninterrupted_run(lime
 
 
 def test_cli_train_writes_weights_the_enhancer_loads(lime_images, tmp_path, capsys):
-    from toolkit.registry import create_enhancer
+    from toolkit.core.registry import create_enhancer
 
     out = tmp_path / "zdce.pth"
     rc = main(["train", "zerodce", "--images", str(lime_images), "--out", str(out), "--steps", "2",

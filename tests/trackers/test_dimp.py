@@ -17,7 +17,7 @@ import torch
 
 from tests.conftest import shared_path
 from tests.trackers.dimp_helpers import read_frames, write_checkpoint
-from toolkit.errors import ToolkitError
+from toolkit.core.errors import ToolkitError
 from trackers.dimp.prroi import prroi_pool2d
 
 FLAGS = {"normal": 0, "hard_negative": 1, "uncertain": 2, "not_found": 3}
@@ -51,7 +51,7 @@ def _numpy(value):
 
 
 def _build(variant, checkpoint, **kwargs):
-    from toolkit.registry import create_tracker
+    from toolkit.core.registry import create_tracker
 
     old = torch.get_num_threads()
     torch.set_num_threads(1)  # the goldens' setting; also keeps this module off the other core
@@ -264,7 +264,7 @@ def test_prroi_roi_gradient_is_the_analytic_derivative():
 
 # -- checkpoints ---------------------------------------------------------------------------------------------------
 def test_checkpoint_errors(tmp_path, monkeypatch):
-    from toolkit.registry import create_tracker
+    from toolkit.core.registry import create_tracker
 
     monkeypatch.delenv("TOOLKIT_WEIGHTS", raising=False)
     with pytest.raises(ToolkitError, match="MODEL_ZOO"):
@@ -499,7 +499,7 @@ def test_patch_mode_enhances_every_sample(checkpoints, runs):
 
 
 def test_registered_and_listed():
-    from toolkit.registry import TRACKERS
+    from toolkit.core.registry import TRACKERS
 
     for name in ("dimp50", "prdimp50"):
         assert name in TRACKERS

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from toolkit.registry import create_dataset
+from toolkit.core.registry import create_dataset
 from toolkit.runner import RunSpec, track_sequence
 
 

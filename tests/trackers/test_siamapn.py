@@ -10,8 +10,8 @@ import torch
 
 from tests.conftest import shared_path
 from tests.trackers.helpers import assert_golden, golden_run
-from toolkit.errors import ToolkitError
-from toolkit.registry import TRACKERS, create_tracker
+from toolkit.core.errors import ToolkitError
+from toolkit.core.registry import TRACKERS, create_tracker
 
 
 @pytest.fixture(scope="module")

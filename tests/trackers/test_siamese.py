@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from tests.trackers.helpers import INIT_BOX, person11_frames
-from toolkit.registry import create_enhancer, create_tracker
+from toolkit.core.registry import create_enhancer, create_tracker
 from trackers.siamese import get_subwindow, hanning_window, pysot_init_centre
 
 # -- crop rules ---------------------------------------------------------------------------------------

@@ -10,8 +10,8 @@ import torch
 
 from tests.conftest import shared_path
 from tests.trackers.helpers import assert_golden, golden_run, person11_frames
-from toolkit.errors import ToolkitError
-from toolkit.registry import create_tracker
+from toolkit.core.errors import ToolkitError
+from toolkit.core.registry import create_tracker
 from trackers.siamrpnpp import anchor_shapes, generate_anchors
 
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from toolkit.commands import flags
-from toolkit.errors import ToolkitError
+from toolkit.core.errors import ToolkitError
 
 
 def add_arguments(sub) -> None:
@@ -33,8 +33,8 @@ def run(args) -> int:
     from tqdm import tqdm
 
     from datasets.base import list_images, read_image
-    from toolkit.io import atomic_write_bytes
-    from toolkit.registry import create_enhancer
+    from toolkit.core.io import atomic_write_bytes
+    from toolkit.core.registry import create_enhancer
 
     files = []
     for item in args.inputs:

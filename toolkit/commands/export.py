@@ -5,7 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from toolkit.commands import flags
-from toolkit.errors import ToolkitError
+from toolkit.core.errors import ToolkitError
 
 
 def add_arguments(sub) -> None:
@@ -36,7 +36,7 @@ def add_arguments(sub) -> None:
 
 def run(args) -> int:
     from enhancers.export import export_onnx, output_names
-    from toolkit.registry import ENHANCERS, create_enhancer
+    from toolkit.core.registry import ENHANCERS, create_enhancer
 
     if not getattr(ENHANCERS.get(args.enhancer).factory, "learned", False):
         exportable = [e.name for e in ENHANCERS if getattr(e.factory, "learned", False)]

@@ -8,7 +8,7 @@ import math
 from pathlib import Path
 from typing import Optional
 
-from toolkit.errors import ToolkitError
+from toolkit.core.errors import ToolkitError
 
 DEFAULT_DATASET = "synthdark"
 DEFAULT_RESULTS = Path("runs")
@@ -146,7 +146,7 @@ def add_run_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def load_dataset(name: str, root: Optional[Path], seed: Optional[int] = None):
-    from toolkit.registry import create_dataset
+    from toolkit.core.registry import create_dataset
 
     params = {} if root is None else {"root": root}
     if seed is not None:
@@ -157,7 +157,7 @@ def load_dataset(name: str, root: Optional[Path], seed: Optional[int] = None):
 
 
 def accepts(kind: str, name: str, param: str) -> bool:
-    from toolkit.registry import accepts_parameter
+    from toolkit.core.registry import accepts_parameter
 
     return accepts_parameter(kind, name, param, unreadable=True)  # pass it and let the factory decide
 
@@ -187,7 +187,7 @@ def map_size_param(name: str, size: Optional[int], explicit: bool = True) -> dic
     ``explicit``: the user gave the flag, so an enhancer without maps is an error, not ignored."""
     if size is None:
         return {}
-    from toolkit.registry import accepts_parameter
+    from toolkit.core.registry import accepts_parameter
 
     if accepts_parameter("enhancer", name, "map_size", unreadable=False):
         return {"map_size": size or None}
@@ -202,7 +202,7 @@ def specs_from_args(args) -> list:
     if args.name and len(args.tracker) * len(args.enhancer) > 1:
         raise ToolkitError("--name needs exactly one tracker and one enhancer")
     if args.name is not None:
-        from toolkit.io import safe_component
+        from toolkit.core.io import safe_component
 
         safe_component(args.name, "run")  # it becomes a folder under --results: no separator, no ..
     return [RunSpec(tracker=t, enhancer=e, mode=args.mode, name=args.name, roi_scale=args.roi_scale,

@@ -13,7 +13,7 @@ def add_arguments(sub) -> None:
 
 
 def run(args) -> int:
-    from toolkit.registry import DATASETS, ENHANCERS, TRACKERS
+    from toolkit.core.registry import DATASETS, ENHANCERS, TRACKERS
 
     kinds = {"trackers": TRACKERS, "enhancers": ENHANCERS, "datasets": DATASETS}
     for kind, registry in kinds.items():

@@ -5,7 +5,7 @@ from __future__ import annotations
 import sys
 
 from toolkit.commands import flags
-from toolkit.errors import ToolkitError
+from toolkit.core.errors import ToolkitError
 
 
 def add_arguments(sub) -> None:

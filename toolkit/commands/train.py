@@ -6,7 +6,7 @@ import sys
 from pathlib import Path
 
 from toolkit.commands import flags
-from toolkit.errors import ToolkitError
+from toolkit.core.errors import ToolkitError
 
 
 def add_arguments(sub) -> None:

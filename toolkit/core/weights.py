@@ -12,7 +12,7 @@ from typing import Optional
 import torch
 from torch import nn
 
-from toolkit.errors import ToolkitError
+from toolkit.core.errors import ToolkitError
 
 DENORMAL_FLUSH = 1e-30  # the released checkpoints hold ~20 K denormal weights (dead filters)
 

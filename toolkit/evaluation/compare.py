@@ -24,7 +24,7 @@ from typing import Optional, Sequence
 
 import numpy as np
 
-from toolkit.errors import ToolkitError
+from toolkit.core.errors import ToolkitError
 
 METRICS = ("success_auc", "precision_20px", "norm_precision_0.20")
 CONFIDENCE = 0.95
@@ -244,7 +244,7 @@ def to_markdown(result: dict) -> str:
 def write_comparison(result: dict, out: Path) -> list[Path]:
     """``compare.json``, ``compare.md`` and ``compare.csv`` under ``out``, each written atomically
     (the forest plot is drawn by the command: scoring never imports drawing)."""
-    from toolkit.io import atomic_write_json, atomic_write_text
+    from toolkit.core.io import atomic_write_json, atomic_write_text
 
     out = Path(out)
     paths = [out / "compare.json", out / "compare.md", out / "compare.csv"]

@@ -21,7 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from toolkit.errors import ToolkitError
+from toolkit.core.errors import ToolkitError
 from toolkit.evaluation import kernels
 
 PRECISION_THRESHOLDS = np.arange(0, 51, 1).astype(np.float64)  # pixels, compared with <=

@@ -15,9 +15,9 @@ import numpy as np
 
 from datasets.attributes import derived_attributes
 from datasets.base import Dataset
-from toolkit.errors import ToolkitError
+from toolkit.core.errors import ToolkitError
 from toolkit.evaluation.conventions import get_convention
-from toolkit.io import read_boxes
+from toolkit.core.io import read_boxes
 
 def discover_runs(runs_dir: Path, only: Optional[list[str]] = None) -> list[str]:
     if not runs_dir.is_dir():
@@ -43,7 +43,7 @@ def split_run_name(run: str, folder: Path) -> tuple[str, Optional[str]]:
             return str(meta["tracker"]), meta.get("enhancer")
         except (json.JSONDecodeError, KeyError):
             pass
-    from toolkit.registry import ENHANCERS, TRACKERS
+    from toolkit.core.registry import ENHANCERS, TRACKERS
 
     for i in range(len(run) - 1, 0, -1):
         if run[i] == "_" and run[:i] in TRACKERS and run[i + 1:] in ENHANCERS:
@@ -140,7 +140,7 @@ def evaluate(dataset: Dataset, runs_dir: Path, runs: Optional[list[str]] = None,
 
 def save_report(report: dict, out: Path) -> Path:
     """Write ``out/report.json`` atomically; return its path."""
-    from toolkit.io import atomic_write_json
+    from toolkit.core.io import atomic_write_json
 
     path = Path(out) / "report.json"
     atomic_write_json(path, report, indent=1)

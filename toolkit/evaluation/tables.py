@@ -14,7 +14,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from toolkit.io import atomic_write_text
+from toolkit.core.io import atomic_write_text
 
 
 def scores_table(report: dict) -> pd.DataFrame:

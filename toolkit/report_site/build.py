@@ -29,8 +29,8 @@ from typing import Callable, Optional
 
 import numpy as np
 
-from toolkit.errors import ToolkitError
-from toolkit.io import atomic_write_bytes
+from toolkit.core.errors import ToolkitError
+from toolkit.core.io import atomic_write_bytes
 from toolkit.report_site import figures, frames
 
 PACKAGE = Path(__file__).resolve().parent

@@ -1,6 +1,6 @@
 """The frames behind the numbers: the dataset and result files a report was scored from, IoU per
 frame, the frames where the runs disagree most, and bounded-size JPEG thumbnails (night frames and
-the enhanced view of each run's enhancer, the latter cached in ``toolkit.cache``).
+the enhanced view of each run's enhancer, the latter cached in ``toolkit.core.cache``).
 """
 
 from __future__ import annotations
@@ -14,11 +14,11 @@ from typing import Optional
 import cv2
 import numpy as np
 
-from toolkit.cache import cache_dir
-from toolkit.errors import ToolkitError
+from toolkit.core.cache import cache_dir
+from toolkit.core.errors import ToolkitError
 from toolkit.evaluation import kernels
 from toolkit.evaluation.conventions import get_convention
-from toolkit.io import atomic_write_bytes, read_boxes
+from toolkit.core.io import atomic_write_bytes, read_boxes
 
 THUMB_SIDE = 320  # longest side of the strip's pictures: thumbnails, never full frames
 SCRUB_SIDE = 480  # the scrubber's pictures, a little larger: it shows one at a time
@@ -32,7 +32,7 @@ def load_report_dataset(report: dict, root_override: Optional[Path] = None):
     render on first use when the recorded root is gone); an unregistered one whose root has the
     ``data_seq/`` + ``anno/`` layout (``rendered_night``, ...) through that layout's loader. Whether
     its ground truth is the one scored is checked per sequence (:func:`scored_as_reported`)."""
-    from toolkit.registry import DATASETS, create_dataset
+    from toolkit.core.registry import DATASETS, create_dataset
 
     info = report.get("dataset", {})
     name, root = info.get("name"), root_override or (Path(info["root"]) if info.get("root") else None)
@@ -147,7 +147,7 @@ class EnhancedViews:
         if cached.is_file():
             return cached.read_bytes()
         if self._plugin is None:
-            from toolkit.registry import create_enhancer
+            from toolkit.core.registry import create_enhancer
 
             self._plugin = create_enhancer(self.enhancer, **self.params)
         data, _ = thumbnail(self._plugin(sequence.load_frame(frame)))

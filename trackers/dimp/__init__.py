@@ -13,7 +13,7 @@ from __future__ import annotations
 
 from typing import Optional
 
-from toolkit.registry import register_tracker
+from toolkit.core.registry import register_tracker
 from trackers.base import Tracker
 
 

@@ -28,7 +28,7 @@ from typing import Optional, Sequence
 import numpy as np
 import torch
 
-from toolkit.errors import ToolkitError
+from toolkit.core.errors import ToolkitError
 from trackers.base import Box, Tracker
 from trackers.dimp import sampling
 from trackers.dimp.network import DiMPNet, apply_filter

@@ -13,7 +13,7 @@ import re
 from pathlib import Path
 from typing import Optional
 
-from toolkit.errors import ToolkitError
+from toolkit.core.errors import ToolkitError
 
 WEIGHTS_ENV = "TOOLKIT_WEIGHTS"
 MODEL_ZOO = ("pytracking publishes dimp50.pth and prdimp50.pth in its model zoo: "
@@ -40,7 +40,7 @@ def find_weights(weights: Optional[str], tracker: str = "dimp50") -> Optional[st
     """The checkpoint to use: ``weights`` (``--weights``), else ``$TOOLKIT_WEIGHTS``, else the cache's
     ``weights/`` folder; a folder stands for the model zoo's file name in it, so one folder holding
     dimp50.pth and prdimp50.pth.tar serves ``--tracker dimp50,prdimp50``. None when nothing is given."""
-    from toolkit.cache import cache_dir
+    from toolkit.core.cache import cache_dir
 
     given = str(weights) if weights else (os.environ.get(WEIGHTS_ENV) or None)
     if given is not None and not Path(given).is_dir():

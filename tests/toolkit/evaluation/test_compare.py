@@ -11,10 +11,10 @@ from scipy.stats import bootstrap
 
 from tests.toolkit.evaluation.helpers import BASE, OURS, REF, fake_report, make_root, write_run
 from toolkit.cli import main
-from toolkit.errors import ToolkitError
+from toolkit.core.errors import ToolkitError
 from toolkit.evaluation.compare import POOLED, compare, mean_interval
 from toolkit.evaluation.report import evaluate
-from toolkit.registry import create_dataset
+from toolkit.core.registry import create_dataset
 
 
 def test_hand_computed_differences_and_share():

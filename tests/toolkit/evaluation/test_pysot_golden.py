@@ -9,7 +9,7 @@ import pytest
 
 from tests.conftest import shared_path
 from toolkit.evaluation.report import evaluate
-from toolkit.registry import create_dataset
+from toolkit.core.registry import create_dataset
 
 
 @pytest.fixture(scope="module")

@@ -10,10 +10,10 @@ import pytest
 from tests.conftest import shared_path
 from tests.toolkit.evaluation.helpers import make_root, write_run
 from toolkit.cli import main
-from toolkit.errors import ToolkitError
+from toolkit.core.errors import ToolkitError
 from toolkit.evaluation.report import evaluate, paired_gain_interval
 from toolkit.evaluation.tables import gains_table
-from toolkit.registry import create_dataset
+from toolkit.core.registry import create_dataset
 
 
 @pytest.fixture

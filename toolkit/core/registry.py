@@ -18,7 +18,7 @@ from dataclasses import dataclass
 from importlib import metadata
 from typing import Any, Callable, Iterator
 
-from toolkit.errors import DuplicateNameError, ToolkitError, UnknownNameError
+from toolkit.core.errors import DuplicateNameError, ToolkitError, UnknownNameError
 
 
 @dataclass(frozen=True)

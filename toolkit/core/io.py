@@ -22,7 +22,7 @@ from typing import Any, Iterable
 
 import numpy as np
 
-from toolkit.errors import ToolkitError
+from toolkit.core.errors import ToolkitError
 
 _SEPARATORS = str.maketrans({",": " ", "\t": " ", ";": " "})
 # an empty comma- or semicolon-separated field: "562,,126,20,23" must not read as four values
