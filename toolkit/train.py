@@ -47,16 +47,8 @@ from toolkit.core.io import atomic_write_bytes, atomic_write_json
 
 #: the authors' settings (DarkLighter ``lowlight_train.py``; Zero-DCE's uses batch 8): used on CUDA
 AUTHORS_DEFAULTS = {"batch": 32, "crop": 256}
-#: measured on the 2-core development CPU (shared host, fastest of 2 timed steps after a warm-up;
-#: DarkLighter with the random-VGG L_sem): 32 × 256² 26.9 s, 8 × 256² 5.3 s, 16 × 128² 2.7 s,
-#: 8 × 128² 1.5 s, 4 × 128² 2.9 s (small batches lose efficiency); ~10-13 µs per pixel from batch 8
-#: up, so 8 × 128² gives the most optimiser steps (~2,400 an hour) at full per-pixel throughput.
-#: Zero-DCE: 32 × 256² 19.0 s, 8 × 256² 5.6 s. The 128-px crop uses an 8×8 grid of lightness patches
-#: (the generalised centre weight map); pass --crop 256 for the authors' 16×16 grid. Three of
-#: DarkLighter's losses are not scale-free (L_noi sums over pixels, L_cen's weight map grows with that
-#: grid, L_sem is one norm over the batch), so 128² crops train another balance than the authors':
-#: measured at 350 steps, 44 synthdark night frames (grey 10.9) come out at 54.7 after 8 × 128²,
-#: 44.4 after 4 × 256², 44.0 with the authors' weights; tracking did not favour either (README).
+#: batch 8 of 128² crops: the most optimiser steps per hour at full per-pixel throughput on the 2-core
+#: development CPU (measurements, and how the crop size changes three losses: docs/training_notes.md)
 CPU_DEFAULTS = {"batch": 8, "crop": 128}
 #: multi-exposure stack per normal-light image: the camera model's auto-exposure (mean ≈ 10/255, as
 #: real night UAV frames) times each factor, rendered with sensor noise + JPEG and without either;

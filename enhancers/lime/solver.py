@@ -23,23 +23,8 @@ Solvers, same system, same weights:
 * :func:`assemble_matrix_loop` — a faithful port of how the widely used public Python LIME port
   assembles the matrix (a Python loop over pixels and their neighbours); the benchmark's baseline.
 
-Why this solver: the weights span about five orders of magnitude (α·A_d from ~2 across real edges to
-~1.5e5 where T̂ is flat after 8-bit quantisation), so the solution couples pixels hundreds of pixels
-apart. Measured at 271×287 (LIME image 1): Jacobi-PCG has 10 % error after 400 iterations;
-CG preconditioned and warm-started by the DCT solve of the constant-weight problem (geometric-mean
-weight) still has 1.2e-3 error after 300; point red-black Gauss–Seidel aggregation V-cycles need
-30–50 PCG iterations (point smoothing fails on the strongly anisotropic couplings along edges).
-Line smoothing plus the K-cycle gets below 1e-3 in 6–9 iterations. Tried and dropped (measured): a
-V-cycle instead of the K-cycle (12–28 iterations), no column sweeps on the fine level (43 iterations),
-no post-smoothing (13), other coarsest sizes / K-cycle thresholds (no gain). The column sweeps compute
-every column along memory and keep one parity (:func:`_column_piece`); an earlier trial found no gain
-in that because numba's wrap-around test on signed ``[j − 1]`` indices kept the loop from vectorising.
-
-Threads: the levels of ≥ PARALLEL_MIN unknowns run on numba's threads (the runner's worker processes
-set one). On the quiet 2-core machine two threads take a 960×540 frame from ~170 to ~115 ms and a
-287² patch from ~28 to ~23.5 ms; an earlier trial measured them 3–7× *slower*, but it ran beside two
-training processes, where a parallel region waits on a descheduled thread. The pieces are fixed by
-the array shapes, so the result is the same bits on any number of threads (tested). See
+Why this solver and how it was chosen (the measurements): ``docs/lime_solver.md``. The pieces are fixed
+by the array shapes, so the result is the same bits on any number of threads (tested); speed:
 ``toolkit.bench.bench_lime``.
 """
 
