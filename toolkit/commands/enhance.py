@@ -24,6 +24,7 @@ def add_arguments(sub) -> None:
                    help="learned enhancers: estimate the maps on a copy whose long side is N px and upsample "
                         "them (0 = full resolution; default: 0 here, which reproduces the authors' code at any "
                         "size; `run` and `track` default to the enhancer's bounded tracking size)")
+    flags.add_param_arguments(p, tracker=False)
     p.add_argument("--out", type=Path, required=True, help="output folder (must not be an input folder)")
     p.set_defaults(func=run)
 
@@ -56,10 +57,11 @@ def run(args) -> int:
     if out in folders or overwritten:
         where = overwritten[0] if overwritten else str(out)
         raise ToolkitError("--out would write over the inputs; choose another output folder", where)
-    enhancer = create_enhancer(args.enhancer, **flags.enhancer_params(args.enhancer, args.weights, args.backend,
-                                                                 "--backend"),
-                               **flags.map_size_param(args.enhancer, 0 if args.map_size is None else args.map_size,
-                                                 explicit=args.map_size is not None))
+    given = {**flags.enhancer_params(args.enhancer, args.weights, args.backend, "--backend"),
+             **flags.map_size_param(args.enhancer, 0 if args.map_size is None else args.map_size,
+                                    explicit=args.map_size is not None)}
+    enhancer = create_enhancer(args.enhancer, **flags.plugin_params("enhancer", args.enhancer, args.enhancer_param,
+                                                                    given))
     for path in tqdm(files, desc=args.enhancer, unit="image", disable=None):
         ok, png = cv2.imencode(".png", enhancer(read_image(path)))
         if not ok:

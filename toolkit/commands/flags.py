@@ -100,6 +100,59 @@ def add_plugin_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--enhancer-backend", choices=["torch", "onnxruntime"], default="torch",
                    help="learned enhancers: who estimates the maps (default: %(default)s)")
     p.add_argument("--map-size", type=map_size_arg, metavar="N", help=MAP_SIZE_TRACKING_HELP)
+    add_param_arguments(p, tracker=True)
+
+
+def param_pair(value: str) -> tuple[str, object]:
+    """``KEY=VALUE`` of ``--tracker-param`` / ``--enhancer-param``: VALUE read as JSON (numbers, true,
+    false, null, quoted strings), else as a plain string (``preset=opencv``)."""
+    import json
+
+    key, sep, text = value.partition("=")
+    if not sep or not key.strip().isidentifier():
+        raise argparse.ArgumentTypeError(f"expected KEY=VALUE with KEY a parameter name, got {value!r}")
+    try:
+        parsed = json.loads(text)
+    except ValueError:
+        parsed = text
+    return key.strip(), parsed
+
+
+def add_param_arguments(p: argparse.ArgumentParser, tracker: bool) -> None:
+    """Any constructor parameter of the plug-ins, without code (pytracking's parameter sets)."""
+    if tracker:
+        p.add_argument("--tracker-param", type=param_pair, action="append", default=[], metavar="K=V",
+                       help="pass a parameter to the tracker, e.g. preset=opencv for nanotrack (repeatable; a "
+                            "name the tracker does not take is an error)")
+    p.add_argument("--enhancer-param", type=param_pair, action="append", default=[], metavar="K=V",
+                   help="pass a parameter to the enhancer, e.g. strategy=2 or solver=direct for lime "
+                        "(repeatable; recorded in run.json)")
+
+
+def plugin_params(kind: str, name: str, pairs: list, given: dict) -> dict:
+    """``given`` (from the dedicated flags) plus ``--<kind>-param`` pairs; a clash is an error and a
+    parameter the plug-in does not take is a one-line error naming what it takes."""
+    import inspect
+
+    from toolkit.core.registry import DATASETS, ENHANCERS, TRACKERS
+
+    params = dict(given)
+    for key, value in pairs:
+        if key in params:
+            raise ToolkitError(f"--{kind}-param {key} is given twice (or also by its own flag)")
+        params[key] = value
+    if pairs:
+        registry = {"tracker": TRACKERS, "enhancer": ENHANCERS, "dataset": DATASETS}[kind]
+        try:
+            taken = inspect.signature(registry.get(name).factory).parameters
+        except (TypeError, ValueError):
+            return params
+        if not any(p.kind is inspect.Parameter.VAR_KEYWORD for p in taken.values()):
+            unknown = [key for key, _ in pairs if key not in taken]
+            if unknown:
+                names = ", ".join(k for k in taken if k not in ("self", "device")) or "none"
+                raise ToolkitError(f"{kind} {name} has no parameter {unknown[0]!r} (it takes: {names})")
+    return params
 
 
 def add_ray_arguments(p: argparse.ArgumentParser) -> None:
@@ -206,10 +259,12 @@ def specs_from_args(args) -> list:
 
         safe_component(args.name, "run")  # it becomes a folder under --results: no separator, no ..
     return [RunSpec(tracker=t, enhancer=e, mode=args.mode, name=args.name, roi_scale=args.roi_scale,
-                    roi_feather=args.roi_feather, tracker_params=weights_param("tracker", t, args.weights),
-                    enhancer_params={**enhancer_params(e, args.enhancer_weights, args.enhancer_backend,
-                                                        "--enhancer-backend"),
-                                     **map_size_param(e, args.map_size, explicit=len(args.enhancer) == 1)})
+                    roi_feather=args.roi_feather,
+                    tracker_params=plugin_params("tracker", t, args.tracker_param,
+                                                 weights_param("tracker", t, args.weights)),
+                    enhancer_params=plugin_params("enhancer", e, args.enhancer_param, {
+                        **enhancer_params(e, args.enhancer_weights, args.enhancer_backend, "--enhancer-backend"),
+                        **map_size_param(e, args.map_size, explicit=len(args.enhancer) == 1)}))
             for t in args.tracker for e in args.enhancer]
 
 
