@@ -36,7 +36,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from toolkit.core.weights import check_weight_values, load_failure
+from toolkit.core.weights import read_tensors
 from toolkit.core.errors import ToolkitError
 
 #: loss weights of ``lowlight_train.py`` (what the released Epoch193.pth was trained with)
@@ -138,17 +138,7 @@ class VGGFeatures(nn.Module):
     def __init__(self, path: str | os.PathLike):
         super().__init__()
         self.body = vgg_layers()
-        try:
-            state = torch.load(path, map_location="cpu", weights_only=True)
-        except FileNotFoundError:
-            raise ToolkitError("VGG-16 weights file not found", path) from None
-        except Exception as exc:
-            raise ToolkitError(load_failure(exc, "a VGG-16 state dict"), path) from None
-        if isinstance(state, dict) and isinstance(state.get("state_dict"), dict):
-            state = state["state_dict"]
-        if not isinstance(state, dict) or not all(isinstance(v, torch.Tensor) for v in state.values()):
-            raise ToolkitError("expected a torchvision VGG-16 state dict", path)
-        check_weight_values(state, path)
+        state = read_tensors(path, "a torchvision VGG-16 state dict")
         if any(k.startswith("features.") for k in state):
             state = {k.removeprefix("features."): v for k, v in state.items() if k.startswith("features.")}
         own = self.body.state_dict()

@@ -17,19 +17,26 @@ from toolkit.core.errors import ToolkitError
 DENORMAL_FLUSH = 1e-30  # the released checkpoints hold ~20 K denormal weights (dead filters)
 
 
-def read_state_dict(path: str | os.PathLike) -> dict:
+def read_tensors(path: str | os.PathLike, what: str = "a torch weights file") -> dict:
+    """The checked state dict in ``path`` (bare or ``{'state_dict': ...}``), keys as saved; ``what``
+    names the expected file in the one-line errors."""
     try:
         data = torch.load(path, map_location="cpu", weights_only=True)
     except FileNotFoundError:
         raise ToolkitError("weights file not found", path) from None
     except Exception as exc:
-        raise ToolkitError(load_failure(exc, "a torch weights file"), path) from None
+        raise ToolkitError(load_failure(exc, what), path) from None
     if isinstance(data, dict) and isinstance(data.get("state_dict"), dict):
         data = data["state_dict"]
     if not isinstance(data, dict) or not all(isinstance(v, torch.Tensor) for v in data.values()):
-        raise ToolkitError("expected a state dict (or {'state_dict': ...}) of tensors", path)
+        raise ToolkitError(f"expected {what}: a state dict (or {{'state_dict': ...}}) of tensors", path)
     check_weight_values(data, path)
-    return {k.removeprefix("module."): v for k, v in data.items()}
+    return data
+
+
+def read_state_dict(path: str | os.PathLike) -> dict:
+    """:func:`read_tensors` without DataParallel's ``module.`` prefix."""
+    return {k.removeprefix("module."): v for k, v in read_tensors(path).items()}
 
 
 def load_failure(exc: Exception, what: str) -> str:
