@@ -65,11 +65,60 @@ class SiameseConfig:
     #: channel order the network was trained on: "bgr" (cv2.imread, pysot) or "rgb" (OpenCV's blobFromImage swapRB).
     input_order: str = "bgr"
 
+    @property
+    def rules(self) -> "Convention":
+        return CONVENTIONS[self.convention]
+
     def __post_init__(self):
-        if self.convention not in ("pysot", "opencv"):
+        if self.convention not in CONVENTIONS:
             raise ToolkitError(f"unknown Siamese convention {self.convention!r}")
         if self.input_order not in ("bgr", "rgb"):
             raise ToolkitError(f"unknown channel order {self.input_order!r}")
+
+
+@dataclass(frozen=True)
+class Convention:
+    """The arithmetic rules of one implementation of the same tracker: pysot's Python, or the C++ of
+    OpenCV 5.1's ``cv2.TrackerNano`` (``../shared/reference/nanotrack/README.md``)."""
+
+    name: str
+    state_dtype: type  # the centre/size state: float64 (pysot), float32 (cv::Rect2f)
+    float32_constants: bool  # the hyper-parameters enter the arithmetic as C++ floats
+    truncating_sides: bool  # crop sides by C++ int() (truncation), not Python round (ties to even)
+    current_frame_padding: bool  # pad with this frame's mean, rounded (copyMakeBorder), not the first's, truncated
+    integer_box: bool  # the reported rect is integer (cv::Rect(int(cx - w/2), int(cy - h/2), int(w), int(h)))
+    reports_pscore: bool  # the confidence is the penalised score (getTrackingScore), not the raw score
+
+    def constant(self, value):
+        return np.float32(value) if self.float32_constants else value
+
+    def side(self, value) -> int:
+        return int(value) if self.truncating_sides else int(round(float(value)))
+
+    def initial_centre(self, x: float, y: float, w: float, h: float) -> np.ndarray:
+        if self.name == "opencv":
+            return np.array([x + w / 2, y + h / 2], self.state_dtype)
+        return np.array(pysot_init_centre((x, y, w, h)))
+
+    def prediction(self, pred: np.ndarray) -> np.ndarray:
+        return pred.astype(np.float32, copy=False) if self.float32_constants else pred
+
+    def pad_value(self, frame: np.ndarray, first_frame_mean: np.ndarray) -> np.ndarray:
+        if self.current_frame_padding:
+            return np.rint(frame.mean(axis=(0, 1))).astype(np.uint8)
+        return first_frame_mean.astype(np.uint8)  # a float mean stored into a uint8 canvas: truncation
+
+    def box(self, centre: np.ndarray, size: np.ndarray) -> Box:
+        corner = (centre[0] - size[0] / 2, centre[1] - size[1] / 2, size[0], size[1])
+        if self.integer_box:
+            return tuple(float(int(v)) for v in corner)
+        return tuple(float(v) for v in corner)
+
+
+CONVENTIONS = {
+    "pysot": Convention("pysot", np.float64, False, False, False, False, False),
+    "opencv": Convention("opencv", np.float32, True, True, True, True, True),
+}
 
 
 # -- geometry ----------------------------------------------------------------------------------------
@@ -190,28 +239,17 @@ class SiameseTracker(Tracker):
 
     # -- crops ----------------------------------------------------------------------------------------
     def _pad_value(self, frame: np.ndarray) -> np.ndarray:
-        if self.config.convention == "opencv":
-            # cv::mean of the current frame; copyMakeBorder saturate_casts it to uchar (rounds)
-            return np.rint(frame.mean(axis=(0, 1))).astype(np.uint8)
-        # pysot assigns the float mean into a uint8 canvas: truncation
-        return self.channel_average.astype(np.uint8)
+        return self.config.rules.pad_value(frame, self.channel_average)
 
     def init(self, frame: np.ndarray, box: Sequence[float]) -> None:
         x, y, w, h = (float(v) for v in box)
         if not (np.isfinite([x, y, w, h]).all() and w > 0 and h > 0):
             raise ToolkitError(f"{self.name}: cannot initialise on box {tuple(box)!r} (needs finite w, h > 0)")
-        cfg = self.config
-        if cfg.convention == "opencv":
-            dtype = np.float32  # cv::Rect2f state
-            self.center = np.array([x + w / 2, y + h / 2], dtype)
-            self.size = np.array([w, h], dtype)
-            w_z, h_z = context_size(self.size[0], self.size[1], np.float32(cfg.context_amount))
-            side = int(np.sqrt(w_z * h_z))  # C++ int(): truncation
-        else:
-            self.center = np.array(pysot_init_centre((x, y, w, h)))
-            self.size = np.array([w, h])
-            w_z, h_z = context_size(self.size[0], self.size[1], cfg.context_amount)
-            side = int(round(float(np.sqrt(w_z * h_z))))  # Python round: ties to even
+        cfg, rules = self.config, self.config.rules
+        self.center = rules.initial_centre(x, y, w, h)
+        self.size = np.array([w, h], rules.state_dtype)
+        w_z, h_z = context_size(self.size[0], self.size[1], rules.constant(cfg.context_amount))
+        side = rules.side(np.sqrt(w_z * h_z))
         self.channel_average = frame.mean(axis=(0, 1))
         self.template_side = side
         self.template_crop = get_subwindow(frame, float(self.center[0]), float(self.center[1]),
@@ -223,27 +261,24 @@ class SiameseTracker(Tracker):
     def track(self, frame: np.ndarray) -> Box:
         if self.center is None:
             raise ToolkitError(f"{self.name}: track() called before init()")
-        cfg = self.config
-        opencv = cfg.convention == "opencv"
-        w_z, h_z = context_size(self.size[0], self.size[1],
-                                np.float32(cfg.context_amount) if opencv else cfg.context_amount)
+        cfg, rules = self.config, self.config.rules
+        w_z, h_z = context_size(self.size[0], self.size[1], rules.constant(cfg.context_amount))
         s_z = np.sqrt(w_z * h_z)
-        scale_z = (np.float32 if opencv else np.float64)(cfg.exemplar_size) / s_z
+        scale_z = rules.state_dtype(cfg.exemplar_size) / s_z
         s_x = s_z * (cfg.instance_size / cfg.exemplar_size)
-        side = int(s_x) if opencv else int(round(float(s_x)))
+        side = rules.side(s_x)
         crop = get_subwindow(frame, float(self.center[0]), float(self.center[1]), cfg.instance_size, side,
                              self._pad_value(frame), cfg.convention)
         score, pred = self.predict(self.network_input(crop[None]))
-        if opencv:
-            pred = pred.astype(np.float32, copy=False)
+        pred = rules.prediction(pred)
 
         penalty = self.penalty(pred, scale_z)
-        window_influence = np.float32(cfg.window_influence) if opencv else cfg.window_influence
+        window_influence = rules.constant(cfg.window_influence)
         pscore = penalty * score * (1 - window_influence) + self._window * window_influence
         best = int(np.argmax(pscore))  # first maximum, as np.argmax / cv::minMaxLoc
 
         bbox = pred[:, best] / scale_z
-        lr = penalty[best] * score[best] * (np.float32(cfg.lr) if opencv else cfg.lr)
+        lr = penalty[best] * score[best] * rules.constant(cfg.lr)
         cx, cy = bbox[0] + self.center[0], bbox[1] + self.center[1]
         width = self.size[0] * (1 - lr) + bbox[2] * lr
         height = self.size[1] * (1 - lr) + bbox[3] * lr
@@ -251,24 +286,18 @@ class SiameseTracker(Tracker):
         frame_h, frame_w = frame.shape[:2]
         cx, cy = max(0, min(cx, frame_w)), max(0, min(cy, frame_h))
         width, height = max(10, min(width, frame_w)), max(10, min(height, frame_h))
-        dtype = np.float32 if opencv else np.float64
-        self.center = np.array([cx, cy], dtype)
-        self.size = np.array([width, height], dtype)
-        # reported confidence: pysot's best_score is the score; OpenCV's getTrackingScore the pscore
-        self.score = float(pscore[best] if opencv else score[best])
+        self.center = np.array([cx, cy], rules.state_dtype)
+        self.size = np.array([width, height], rules.state_dtype)
+        self.score = float(pscore[best] if rules.reports_pscore else score[best])
         self.last = {"search_crop": crop, "s_z": s_z, "scale_z": scale_z, "s_x": s_x, "side": side,
                      "score": score, "pred_bbox": pred, "penalty": penalty, "pscore": pscore,
                      "best_idx": best, "lr": lr}
-        c, s = self.center, self.size
-        if opencv:  # cv::Rect(int(cx - w/2), int(cy - h/2), int(w), int(h))
-            return tuple(float(int(v)) for v in (c[0] - s[0] / 2, c[1] - s[1] / 2, s[0], s[1]))
-        return float(c[0] - s[0] / 2), float(c[1] - s[1] / 2), float(s[0]), float(s[1])
+        return rules.box(self.center, self.size)
 
     def penalty(self, pred: np.ndarray, scale_z) -> np.ndarray:
         """Scale and aspect-ratio change penalty against the current target size (scaled to the crop)."""
-        eps, k = self.config.ratio_eps, self.config.penalty_k
-        if self.config.convention == "opencv":
-            eps, k = np.float32(eps), np.float32(k)
+        rules = self.config.rules
+        eps, k = rules.constant(self.config.ratio_eps), rules.constant(self.config.penalty_k)
 
         def change(r):
             return np.maximum(r, 1.0 / (r + eps))
