@@ -524,3 +524,26 @@ def test_weights_folder_serves_both_trackers(tmp_path, monkeypatch):
     zoo.mkdir(parents=True, exist_ok=True)
     (zoo / "prdimp50.pth").write_bytes(b"x")
     assert find_weights(None, "prdimp50") == str(zoo / "prdimp50.pth")
+
+
+@pytest.mark.parametrize("mode", ["roi", "frame"])
+def test_roi_and_frame_modes_run_through_the_stepper(checkpoints, runs, mode):
+    """The runner enhances a window (roi) or the whole frame (frame) for DiMP as for any tracker: the
+    tracker sees the enhanced pixels, so it leaves the golden (un-enhanced) track."""
+    from toolkit.runner import GroupStepper, RunSpec
+
+    images = runs.images("dimp50", "boat5")[:2]
+    box = runs.meta("dimp50")["sequences"]["boat5"]["init_box_xywh"]
+    old = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        stepper = GroupStepper([RunSpec("dimp50", "lime", mode=mode,
+                                        tracker_params={"weights": str(checkpoints["dimp50"])})], box)
+        first = stepper.step(images[0], 0)[0]
+        second = stepper.step(images[1], 1)[0]
+    finally:
+        torch.set_num_threads(old)
+    assert first.box == tuple(float(v) for v in box)
+    assert second.enhancer_seconds > 0 and not np.array_equal(second.view, images[1])
+    golden = runs.get("dimp50", "boat5", "default", 2)["frames"][0]["box"]
+    assert np.isfinite(second.box).all() and np.abs(np.array(second.box) - golden).max() > 0.01
