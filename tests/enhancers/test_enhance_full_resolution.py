@@ -89,16 +89,14 @@ def test_map_size_where_it_does_not_apply(tmp_path, capsys):
 
 
 def test_run_and_track_pass_map_size_to_the_enhancer():
-    from types import SimpleNamespace
-
+    from toolkit.cli import build_parser
     from toolkit.commands.flags import specs_from_args
 
-    def specs(map_size):
-        args = SimpleNamespace(tracker=["csrt"], enhancer=["darklighter", "identity"], mode="frame", name=None,
-                               roi_scale=4.0, roi_feather=0.0, weights=None, enhancer_weights=None,
-                               enhancer_backend="torch", map_size=map_size)
+    def specs(*map_size: str):
+        args = build_parser().parse_args(["run", "--tracker", "csrt", "--enhancer", "darklighter,identity",
+                                          "--mode", "frame", *map_size])
         return {s.enhancer: s.enhancer_params for s in specs_from_args(args)}
 
-    assert specs(None) == {"darklighter": {}, "identity": {}}  # the enhancer's tracking default (320 px)
-    assert specs(0) == {"darklighter": {"map_size": None}, "identity": {}}  # for the enhancers with maps
-    assert specs(200)["darklighter"] == {"map_size": 200}
+    assert specs() == {"darklighter": {}, "identity": {}}  # the enhancer's tracking default (320 px)
+    assert specs("--map-size", "0") == {"darklighter": {"map_size": None}, "identity": {}}  # those with maps
+    assert specs("--map-size", "200")["darklighter"] == {"map_size": 200}
