@@ -8,8 +8,7 @@
   thresholds, per-sequence curves stored in float32 (§5).
 - ``pytracking_wh``: the same, except that a ground-truth frame is valid when w and h are > 0 (x and
   y not examined): the copy of pytracking bundled with the SCT/UDAT authors' code, which some night-
-  tracking papers were scored with (on UAVDark135-sized data it moves dimp50's AUC by 0.2 points on
-  14 of 135 sequences).
+  tracking papers were scored with; the two differ where a ground-truth box has x or y ≤ 0.
 - ``got10k`` (got-10k/toolkit ``ExperimentUAV123``): frame 0 overwritten, frames whose GT has a NaN
   dropped from numerator and denominator, ``eps`` added to the union, normalised error divided by
   max(1, GT size) after subtracting (§6).
