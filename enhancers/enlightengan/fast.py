@@ -32,7 +32,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from enhancers.enlightengan.model import LEAK, MACS_PER_PIXEL, MAX_WIDTH, check_size, finish, pads, upsample
+from enhancers.enlightengan.model import LEAK, MACS_PER_PIXEL, finish, prepare, upsample
 
 _ONE, _PAD = [1, 1], [1, 1]
 #: BN → the conv it is folded into (through the ×2 upsampling for the deconvs)
@@ -141,18 +141,8 @@ class FastGenerator(nn.Module):
         """As the plain module's forward; ``debug`` receives only ``r`` (conv10's output, cropped)."""
         if not self.oneDNN or x.device.type != "cpu" or x.dtype != torch.float32:
             raise RuntimeError("FastGenerator runs on CPU float32 with oneDNN")
-        halved = x.shape[3] > MAX_WIDTH
-        if halved:
-            x, attention = F.avg_pool2d(x, 2), F.avg_pool2d(attention, 2)
-        check_size(x.shape[2], x.shape[3])
-        (top, bottom), (left, right) = pads(x.shape[2]), pads(x.shape[3])
+        x, (a1, a2, a3, a4, a5), (top, bottom, left, right), halved = prepare(x, attention)
         cl = torch.channels_last
-        x = F.pad(x, (left, right, top, bottom), mode="reflect")
-        a1 = F.pad(attention, (left, right, top, bottom), mode="reflect")
-        a2 = F.max_pool2d(a1, 2)
-        a3 = F.max_pool2d(a2, 2)
-        a4 = F.max_pool2d(a3, 2)
-        a5 = F.max_pool2d(a4, 2)
         # 1-channel maps: NCHW and NHWC are the same bytes, so these broadcast over NHWC features
         a1, a2, a3, a4, a5 = (a.contiguous(memory_format=cl) for a in (a1, a2, a3, a4, a5))
 

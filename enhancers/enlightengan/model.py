@@ -109,17 +109,7 @@ class EnlightenGANGenerator(nn.Module):
         """The generator on N×3×H×W x in [−1, 1] and N×1×H×W A; ``debug`` collects the padded
         conv1_1 input, bn5_1's output (before ·A5), conv10's output (before ·A, padded) and ``r``,
         that output cropped (the residual at the generator's resolution, halved when W > 2200)."""
-        halved = x.shape[3] > MAX_WIDTH
-        if halved:
-            x, attention = F.avg_pool2d(x, 2), F.avg_pool2d(attention, 2)
-        check_size(x.shape[2], x.shape[3])
-        (top, bottom), (left, right) = pads(x.shape[2]), pads(x.shape[3])
-        x = F.pad(x, (left, right, top, bottom), mode="reflect")
-        a1 = F.pad(attention, (left, right, top, bottom), mode="reflect")
-        a2 = F.max_pool2d(a1, 2)
-        a3 = F.max_pool2d(a2, 2)
-        a4 = F.max_pool2d(a3, 2)
-        a5 = F.max_pool2d(a4, 2)
+        x, (a1, a2, a3, a4, a5), (top, bottom, left, right), halved = prepare(x, attention)
 
         t = torch.cat([x, a1], 1)
         if debug is not None:
@@ -148,6 +138,21 @@ class EnlightenGANGenerator(nn.Module):
         latent = r * a1
         output = latent + x
         return finish(output, latent, (top, bottom, left, right), halved, ac, r, debug)
+
+
+def prepare(x: torch.Tensor, attention: torch.Tensor) -> tuple:
+    """Steps 0–1 of the generator: halve inputs wider than 2200 px, reflect-pad x and A to multiples
+    of 16, and A at the five U-Net levels (max-pooled). Returns (x, (A1…A5), padding, halved)."""
+    halved = x.shape[3] > MAX_WIDTH
+    if halved:
+        x, attention = F.avg_pool2d(x, 2), F.avg_pool2d(attention, 2)
+    check_size(x.shape[2], x.shape[3])
+    (top, bottom), (left, right) = pads(x.shape[2]), pads(x.shape[3])
+    x = F.pad(x, (left, right, top, bottom), mode="reflect")
+    levels = [F.pad(attention, (left, right, top, bottom), mode="reflect")]
+    for _ in range(4):
+        levels.append(F.max_pool2d(levels[-1], 2))
+    return x, tuple(levels), (top, bottom, left, right), halved
 
 
 def finish(output: torch.Tensor, latent: torch.Tensor, padding: tuple, halved: bool, align_corners: bool,
