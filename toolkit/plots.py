@@ -128,9 +128,14 @@ def plot_report(report: dict, out: Path) -> list[Path]:
 
 
 def comparison_chart(result: dict, stem: Path) -> list[Path]:
+    """The forest plot of a ``toolkit compare`` result (:func:`comparison_figure`) as PNG and PDF."""
+    return _save(comparison_figure(result), stem)
+
+
+def comparison_figure(result: dict):
     """A forest plot of a ``toolkit compare`` result: per run, each report's gain over the baseline
     and the pooled one as points with their 95 % intervals; with a reference, its gain beside them
-    (hollow), so "how much of the reference's gain" reads off each line."""
+    (hollow), so "how much of the reference's gain" reads off each line. The caller saves it."""
     rows = result["rows"]
     runs = list(dict.fromkeys(r["run"] for r in rows))
     fig, axes = plt.subplots(1, len(runs), figsize=(4.2 * len(runs), 0.45 * len(rows) / len(runs) + 1.6),
@@ -158,4 +163,4 @@ def comparison_chart(result: dict, stem: Path) -> list[Path]:
         axes[0][0].plot([], [], "o", mfc="white", color="tab:grey", label=result["reference"])
         axes[0][0].legend(fontsize=8, loc="best")
     fig.suptitle("Paired gains with 95 % intervals (bootstrap over sequences)", fontsize=10)
-    return _save(fig, stem)
+    return fig

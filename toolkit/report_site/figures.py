@@ -10,7 +10,6 @@ whose data did not change.
 from __future__ import annotations
 
 import io
-from typing import Optional
 
 import matplotlib
 
@@ -18,7 +17,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from toolkit.plots import _styles  # noqa: E402
+from toolkit.plots import _styles, comparison_figure  # noqa: E402
 
 _RC = {"svg.hashsalt": "toolkit-report", "svg.fonttype": "path", "font.size": 9}
 
@@ -108,37 +107,6 @@ def iou_svg(report: dict, overlaps: dict[str, np.ndarray], marked: list[int]) ->
 
 
 def forest_svg(result: dict) -> str:
-    """The gains of a ``toolkit compare`` result with their 95 % intervals, one panel per run; the
-    pooled row as a diamond, the reference's own gain (when there is one) hollow beside each row."""
-    rows = result["rows"]
-    runs = list(dict.fromkeys(r["run"] for r in rows))
-    per_run = max(1, len(rows) // max(1, len(runs)))
+    """The forest plot of a ``toolkit compare`` result (the one ``toolkit compare --out`` draws) as SVG."""
     with plt.rc_context(_RC):
-        fig, axes = plt.subplots(1, len(runs), figsize=(4.0 * len(runs), 0.42 * per_run + 1.5), sharey=True,
-                                 squeeze=False)
-        for ax, run in zip(axes[0], runs):
-            mine = [r for r in rows if r["run"] == run]
-            ys = np.arange(len(mine))[::-1].astype(float)
-            for y, row in zip(ys, mine):
-                with_reference = row.get("reference") is not None
-                if with_reference:
-                    _interval(ax, row["reference_gain"], row.get("reference_gain_ci95"), y - 0.18,
-                              dict(fmt="o", mfc="white", color="tab:grey", markersize=4))
-                _interval(ax, row["gain"], row.get("gain_ci95"), y + 0.18 if with_reference else y,
-                          dict(fmt="D" if row["reports"] == "POOLED" else "o", color="tab:blue", markersize=5))
-            ax.axvline(0, color="black", linewidth=0.8)
-            ax.set_yticks(ys, [f"{r['reports']} ({r['sequences']})" for r in mine], fontsize=7)
-            ax.set_title(run, fontsize=9)
-            ax.set_xlabel(f"{result['metric']} gain over the baseline")
-            ax.grid(True, axis="x", alpha=0.4)
-        if result.get("reference"):
-            axes[0][0].plot([], [], "o", color="tab:blue", label="run")
-            axes[0][0].plot([], [], "o", mfc="white", color="tab:grey", label=result["reference"])
-            axes[0][0].legend(fontsize=7, loc="best")
-        fig.suptitle("Paired gains with 95 % intervals (bootstrap over sequences)", fontsize=9)
-        return _svg(fig)
-
-
-def _interval(ax, value: float, interval: Optional[list], y: float, style: dict) -> None:
-    low, high = interval or (value, value)
-    ax.errorbar(value, y, xerr=[[value - low], [high - value]], capsize=2, **style)
+        return _svg(comparison_figure(result))
