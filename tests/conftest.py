@@ -60,9 +60,18 @@ def real_night() -> dict:
 
 @pytest.fixture(scope="session", autouse=True)
 def _isolated_cache(tmp_path_factory):
-    """Generated data goes to a per-session cache unless the caller chose one (keeps ~/.cache clean)."""
+    """Generated data goes to a per-session cache unless the caller chose one (keeps ~/.cache clean).
+
+    Under pytest-xdist the workers share one cache beside their own temporary folders, so a synthdark
+    render that one worker made serves the other (``build_once`` lets one build while the other
+    waits)."""
     if "TOOLKIT_CACHE" not in os.environ:
-        os.environ["TOOLKIT_CACHE"] = str(tmp_path_factory.mktemp("toolkit-cache"))
+        if os.environ.get("PYTEST_XDIST_WORKER"):
+            shared = tmp_path_factory.getbasetemp().parent / "toolkit-cache"
+            shared.mkdir(exist_ok=True)
+            os.environ["TOOLKIT_CACHE"] = str(shared)
+        else:
+            os.environ["TOOLKIT_CACHE"] = str(tmp_path_factory.mktemp("toolkit-cache"))
     yield
 
 

@@ -5,8 +5,14 @@ from __future__ import annotations
 import os
 import shutil
 import tempfile
+from contextlib import contextmanager
 from pathlib import Path
-from typing import Callable
+from typing import Callable, Iterator
+
+try:
+    import fcntl
+except ImportError:  # Windows
+    fcntl = None
 
 
 def cache_dir(*parts: str) -> Path:
@@ -21,20 +27,40 @@ def cache_dir(*parts: str) -> Path:
 def build_once(target: Path, build: Callable[[Path], None]) -> Path:
     """Create folder ``target`` by calling ``build(tmp)`` on a scratch folder renamed into place.
 
-    A crash mid-build leaves no half-built ``target``; two processes racing both build, one wins.
+    A crash mid-build leaves no half-built ``target``. Processes that want the same ``target`` at
+    once take turns on a lock file beside it (``.<name>.lock``, where ``fcntl`` exists): the first
+    builds, the others wait and find it built, instead of rendering the same frames twice.
     """
     if target.is_dir():
         return target
     target.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{target.name}.", dir=target.parent))
-    try:
-        build(tmp)
+    with _exclusive(target.parent / f".{target.name}.lock"):
+        if target.is_dir():  # built by the process we waited for
+            return target
+        tmp = Path(tempfile.mkdtemp(prefix=f".{target.name}.", dir=target.parent))
         try:
-            os.rename(tmp, target)
-        except OSError:
-            if not target.is_dir():
-                raise
-    finally:
-        if tmp.exists():
-            shutil.rmtree(tmp, ignore_errors=True)
+            build(tmp)
+            try:
+                os.rename(tmp, target)
+            except OSError:
+                if not target.is_dir():
+                    raise
+        finally:
+            if tmp.exists():
+                shutil.rmtree(tmp, ignore_errors=True)
     return target
+
+
+@contextmanager
+def _exclusive(lock_path: Path) -> Iterator[None]:
+    """Hold an exclusive ``flock`` on ``lock_path`` (released by the kernel if the holder dies);
+    without ``fcntl`` (Windows) nothing is held and racing builders both build, one wins."""
+    if fcntl is None:
+        yield
+        return
+    with open(lock_path, "a") as handle:
+        fcntl.flock(handle, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(handle, fcntl.LOCK_UN)
