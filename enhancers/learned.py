@@ -204,6 +204,26 @@ def _mkldnn_conv_available() -> bool:
         return False
 
 
+class _ParsedGraph:
+    """A ``(name, conv, inputs, act)`` list as dicts by node name: float32 ``(weight, bias)``, inputs,
+    activation, and the channel width of every node (``"x"``, the network input, included)."""
+
+    def __init__(self, graph: list):
+        self.convs = {name: (conv.weight.detach().float(), conv.bias.detach().float()) for name, conv, _, _ in graph}
+        self.inputs = {name: list(ins) for name, _, ins, _ in graph}
+        self.acts = {name: act for name, _, _, act in graph}
+        self.width = {"x": graph[0][1].in_channels, **{name: w.shape[0] for name, (w, _) in self.convs.items()}}
+
+    def columns(self, node: str, src: str) -> slice:
+        """The input-channel columns of ``node``'s weight that read ``src``."""
+        start = 0
+        for i in self.inputs[node]:
+            if i == src:
+                return slice(start, start + self.width[i])
+            start += self.width[i]
+        raise KeyError(src)
+
+
 class FastConvGraph(nn.Module):
     """Inference-only copy of a 3×3 conv network's map estimator: dead channels pruned, layers fused.
 
@@ -233,60 +253,66 @@ class FastConvGraph(nn.Module):
     def __init__(self, graph: list, outputs: list[str]):
         super().__init__()
         self.outputs = list(outputs)
-        convs = {name: (conv.weight.detach().float(), conv.bias.detach().float()) for name, conv, _, _ in graph}
-        inputs = {name: list(ins) for name, _, ins, _ in graph}
-        acts = {name: act for name, _, _, act in graph}
-        width = {"x": graph[0][1].in_channels, **{name: w.shape[0] for name, (w, _) in convs.items()}}
-        live = {name: torch.ones(n, dtype=torch.bool) for name, n in width.items()}
+        parsed = _ParsedGraph(graph)
+        live, self.constant_kept = self._drop_dead_filters(parsed)
+        self._drop_unread_channels(parsed, live)
+        self.live = {name: int(mask.sum()) for name, mask in live.items()}
+        self.widths = parsed.width
+        self.macs_per_pixel = sum(9 * self.live[n] * sum(self.live[i] for i in parsed.inputs[n]) for n in parsed.convs)
+        self.full_macs_per_pixel = sum(w.numel() for w, _ in parsed.convs.values())
+        self.steps = self._fused_steps(parsed, live)  # (output names, widths, inputs, [weight per input], bias, act)
+        self.oneDNN = _mkldnn_conv_available()
+        self._register_weights()
 
-        def columns(node: str, src: str) -> slice:
-            start = 0
-            for i in inputs[node]:
-                if i == src:
-                    return slice(start, start + width[i])
-                start += width[i]
-            raise KeyError(src)
-
-        self.constant_kept = 0
-        for name, (w, b) in convs.items():
-            if name in self.outputs or acts[name] != "relu":
+    def _drop_dead_filters(self, graph: "_ParsedGraph") -> tuple[dict, int]:
+        """Live-channel masks with the dead ReLU filters of zero relu(bias) removed, and how many dead
+        filters with relu(bias) > 0 are kept (constant maps, see the class docstring)."""
+        live = {name: torch.ones(n, dtype=torch.bool) for name, n in graph.width.items()}
+        constant_kept = 0
+        for name, (w, b) in graph.convs.items():
+            if name in self.outputs or graph.acts[name] != "relu":
                 continue
             dead = w.abs().amax((1, 2, 3)) < DEAD_WEIGHT
             live[name] &= ~(dead & (b <= 0))
-            self.constant_kept += int((dead & (b > 0)).sum())
+            constant_kept += int((dead & (b > 0)).sum())
+        return live, constant_kept
+
+    def _drop_unread_channels(self, graph: "_ParsedGraph", live: dict) -> None:
+        """Clear (in ``live``) the channels that no live output of any consumer reads, to a fixed point."""
         changed = True
-        while changed:  # drop channels that no live output of any consumer reads
+        while changed:
             changed = False
-            for src in convs:
+            for src in graph.convs:
                 if src in self.outputs:
                     continue
-                read = torch.zeros(width[src], dtype=torch.bool)
-                for node, (w, _) in convs.items():
-                    if src in inputs[node]:
-                        read |= w[live[node]][:, columns(node, src)].abs().amax((0, 2, 3)) >= DEAD_WEIGHT
+                read = torch.zeros(graph.width[src], dtype=torch.bool)
+                for node, (w, _) in graph.convs.items():
+                    if src in graph.inputs[node]:
+                        read |= w[live[node]][:, graph.columns(node, src)].abs().amax((0, 2, 3)) >= DEAD_WEIGHT
                 if not torch.equal(live[src] & read, live[src]):
                     live[src] &= read
                     changed = True
-        self.live = {name: int(mask.sum()) for name, mask in live.items()}
-        self.widths = width
-        self.macs_per_pixel = sum(9 * self.live[n] * sum(self.live[i] for i in inputs[n]) for n in convs)
-        self.full_macs_per_pixel = sum(w.numel() for w, _ in convs.values())
 
-        # Pruned weights, split per input; heads with equal inputs and activation merged.
-        self.steps: list = []  # (output names, widths, inputs, [weight per input], bias, act)
-        for name, (w, b) in convs.items():
+    def _fused_steps(self, graph: "_ParsedGraph", live: dict) -> list:
+        """Pruned weights split per input; consecutive output heads with equal inputs and activation
+        merged into one step."""
+        steps: list = []
+        for name, (w, b) in graph.convs.items():
             rows = live[name].nonzero().flatten()
-            parts = [w[rows][:, columns(name, i)][:, live[i].nonzero().flatten()] for i in inputs[name]]
-            prev = self.steps[-1] if self.steps else None
-            if prev is not None and prev[2] == inputs[name] and prev[5] == acts[name] and name in self.outputs \
-                    and all(n in self.outputs for n in prev[0]):
+            parts = [w[rows][:, graph.columns(name, i)][:, live[i].nonzero().flatten()] for i in graph.inputs[name]]
+            prev = steps[-1] if steps else None
+            if prev is not None and prev[2] == graph.inputs[name] and prev[5] == graph.acts[name] \
+                    and name in self.outputs and all(n in self.outputs for n in prev[0]):
                 prev[0].append(name)
                 prev[1].append(len(rows))
                 prev[3][:] = [torch.cat([p, q]) for p, q in zip(prev[3], parts)]
                 prev[4].data = torch.cat([prev[4], b[rows]])
                 continue
-            self.steps.append(([name], [len(rows)], inputs[name], parts, b[rows].clone(), acts[name]))
-        self.oneDNN = _mkldnn_conv_available()
+            steps.append(([name], [len(rows)], graph.inputs[name], parts, b[rows].clone(), graph.acts[name]))
+        return steps
+
+    def _register_weights(self) -> None:
+        """The steps' weights as buffers ``w{step}_{input}`` (channels-last for oneDNN) and ``b{step}``."""
         layout = torch.channels_last if self.oneDNN else torch.contiguous_format
         for k, (_, _, _, parts, bias, _) in enumerate(self.steps):
             for j, p in enumerate(parts):
