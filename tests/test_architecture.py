@@ -32,10 +32,11 @@ def test_the_contracts_are_kept():
 
 
 @pytest.mark.parametrize("module, upward", [
-    ("trackers/base.py", "import toolkit.runner"),          # a plug-in importing the engine
+    ("trackers/base.py", "import toolkit.run"),             # a plug-in importing the engine
     ("enhancers/identity.py", "import trackers.base"),      # a plug-in importing another plug-in
     ("toolkit/core/paths.py", "import enhancers.base"),     # the core importing a plug-in
     ("toolkit/evaluation/report.py", "import toolkit.plots"),  # scoring importing drawing
+    ("toolkit/run/spec.py", "import toolkit.run.plan"),     # inside the engine, a lower module importing a higher
 ])
 def test_an_upward_import_breaks_them(tmp_path, module, upward):
     for package in PACKAGES:

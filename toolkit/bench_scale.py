@@ -59,8 +59,8 @@ def _format_hours(seconds: float) -> str:
 def bench_scale(cpus: tuple[int, ...] = (1, 2), trackers: tuple[str, ...] = ("csrt", "kcf"),
                 enhancers: tuple[str, ...] = ("identity", "lime"), sequences: int = 4, frames: int = 60,
                 dataset: Optional[str] = None, root: Optional[Path] = None, node_cpus: Optional[int] = None) -> int:
-    from toolkit.ray_executor import RayExecutor, import_ray, init_ray
-    from toolkit.runner import RunSpec, run
+    from toolkit.run import RunSpec, run
+    from toolkit.run.ray import RayExecutor, import_ray, init_ray
 
     ray = import_ray()
     if ray.is_initialized():

@@ -21,7 +21,7 @@ import numpy as np
 
 from toolkit.core.paths import SHARED
 from toolkit.core.registry import ENHANCERS, create_enhancer, create_tracker
-from toolkit.runner import _TimedEnhancer
+from toolkit.run.stepper import TimedEnhancer
 from trackers.siamese import find_weights
 
 FRAMES = SHARED / "data" / "uavdark135_person11"
@@ -65,7 +65,7 @@ def _time_run(tracker, frames: list[np.ndarray], enhancer) -> tuple[float, float
     """(frames per second of track(), share of that time spent in the enhancer)."""
     timed = None
     if enhancer is not None:
-        timed = _TimedEnhancer(enhancer)
+        timed = TimedEnhancer(enhancer)
         tracker.set_enhancer(timed)
     tracker.init(frames[0], INIT_BOX)
     tracker.track(frames[1])  # warm-up: first-call allocations of torch / onnxruntime are not tracking speed

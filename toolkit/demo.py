@@ -22,7 +22,7 @@ from toolkit.evaluation.tables import to_markdown, write_tables
 from toolkit.plots import plot_report
 from toolkit.core.registry import ENHANCERS, TRACKERS, create_dataset
 from toolkit.report_site import ReportSource, build_site
-from toolkit.runner import RunSpec, run
+from toolkit.run import RunSpec, run
 
 CORE_TRACKERS = ("csrt", "kcf")
 LEARNED_TRACKERS = ("nanotrack", "siamapn")  # join when their weights are found

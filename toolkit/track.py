@@ -1,6 +1,6 @@
 """``toolkit track``: follow one target through a video, a camera or an image folder, live.
 
-The per-frame work is :class:`toolkit.runner.GroupStepper`, the same code ``toolkit run`` uses, so
+The per-frame work is :class:`toolkit.run.GroupStepper`, the same code ``toolkit run`` uses, so
 the boxes equal ``toolkit run``'s on the same frames, tracker, enhancer and mode. Outputs (in
 ``--out``): ``boxes.txt`` (``x,y,w,h`` per tracked frame, from ``--start`` on), ``latency.csv``
 (per frame: decode, enhancer, tracker and total milliseconds) and ``annotated.mp4`` (the box drawn;
@@ -279,8 +279,8 @@ def write_track_files(out: Path, boxes: list, rows: list) -> None:
 def track_video(video: str, spec, init_box, out: Path, start: int = 0, show: bool = False,
                 max_latency_ms: Optional[float] = None, budget_ms: Optional[float] = None,
                 fps: Optional[float] = None, video_out: bool = True) -> TrackSummary:
-    """Track ``spec`` (a :class:`toolkit.runner.RunSpec`) from ``init_box`` on frame ``start`` of ``video``."""
-    from toolkit.runner import GroupStepper
+    """Track ``spec`` (a :class:`toolkit.run.RunSpec`) from ``init_box`` on frame ``start`` of ``video``."""
+    from toolkit.run import GroupStepper
 
     if start < 0:
         raise ToolkitError(f"--start must be 0 or more, got {start}")

@@ -12,7 +12,7 @@ from datasets.synthdark import FRAME_SIZE, RECIPES, make_geometry, render_sequen
 from toolkit.core.errors import ToolkitError
 from toolkit.evaluation.report import evaluate
 from toolkit.core.registry import create_dataset
-from toolkit.runner import RunSpec, run
+from toolkit.run import RunSpec, run
 
 # a car, a fast car (FM, IV), a car with IV and a person: about 530 frames per twin
 GAP_SEQUENCES = ["car05", "car06", "car09", "person03"]

@@ -18,7 +18,7 @@ import pytest
 from toolkit.cli import main
 from toolkit.demo import QUICK_SEQUENCES, demo
 from toolkit.core.registry import create_dataset
-from toolkit.runner import RunSpec, run
+from toolkit.run import RunSpec, run
 
 REPO = Path(__file__).resolve().parents[2]
 EXPECTED = REPO / "results" / "synthdark" / "quick" / "report.json"

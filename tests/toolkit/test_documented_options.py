@@ -248,7 +248,7 @@ def test_roi_scale_sets_the_window_side(tiny, tmp_path, capsys, recording_enhanc
 
 
 def test_enhancer_weights_choose_the_checkpoint(tiny, tmp_path, capsys):
-    from toolkit.runner import content_digest
+    from toolkit.run import content_digest
 
     authors = shared_path("reference", "darklighter", "official_Epoch193.pth")
     ours = OUR_WEIGHTS["darklighter"]
@@ -281,16 +281,16 @@ def test_weights_folder_for_nanotrack(tiny, tmp_path, capsys):
 
 
 def test_workers_reach_the_local_executor(tiny, tmp_path, monkeypatch, capsys):
-    import toolkit.runner
+    import toolkit.run
 
     made = []
 
-    class Recorded(toolkit.runner.LocalExecutor):
+    class Recorded(toolkit.run.LocalExecutor):
         def __init__(self, workers):
             made.append(workers)
             super().__init__(1)  # runs in this process; --workers 2 == --workers 1 is test_runner's
 
-    monkeypatch.setattr(toolkit.runner, "LocalExecutor", Recorded)
+    monkeypatch.setattr(toolkit.run, "LocalExecutor", Recorded)
     assert run_tiny(tiny, tmp_path, "--tracker", "kcf", "--workers", "2") == 0
     assert run_tiny(tiny, tmp_path / "b", "--tracker", "kcf") == 0
     assert made == [2, 1]  # default: one process

@@ -28,7 +28,7 @@ from toolkit.cli import main
 from toolkit.core.errors import ToolkitError
 from toolkit.core.io import read_boxes
 from toolkit.core.registry import ENHANCERS, TRACKERS, create_dataset
-from toolkit.runner import RunSpec, run
+from toolkit.run import RunSpec, run
 
 
 @dataclasses.dataclass(frozen=True)
@@ -265,7 +265,7 @@ def check_concurrent_writer(c: Ctx):
 
 def check_ray_resume_other_configuration(c: Ctx):
     pytest.importorskip("ray")
-    from toolkit.ray_executor import RayExecutor
+    from toolkit.run.ray import RayExecutor
 
     run(c.small, [RunSpec("kcf", name="mine")], c.tmp / "results", progress=False)
     with pytest.raises(ToolkitError, match="tracker kcf → csrt"):
@@ -274,7 +274,7 @@ def check_ray_resume_other_configuration(c: Ctx):
 
 def check_ray_concurrent_writer(c: Ctx):
     pytest.importorskip("ray")
-    from toolkit.ray_executor import RayExecutor
+    from toolkit.run.ray import RayExecutor
 
     fd = _hold_lock(c.tmp / "results" / "rendered" / "kcf_identity")
     try:
@@ -295,7 +295,7 @@ def _node(c: Ctx) -> Path:
 
 
 def check_ray_cache_planted_file(c: Ctx):
-    from toolkit.ray_executor import ShippedFiles
+    from toolkit.run.ray import ShippedFiles
 
     _node(c)
     real = c.tmp / "model.pth"
@@ -307,7 +307,7 @@ def check_ray_cache_planted_file(c: Ctx):
 
 
 def check_ray_cache_private(c: Ctx):
-    from toolkit.ray_executor import ShippedFiles
+    from toolkit.run.ray import ShippedFiles
 
     node = _node(c)
     real = c.tmp / "model.pth"

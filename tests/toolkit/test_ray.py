@@ -21,9 +21,9 @@ from tests.conftest import REPO, assert_killed_run_resumes, require_module, shar
 ray = require_module("ray", "ray")
 from toolkit.cli import main
 from toolkit.core.io import read_boxes
-from toolkit.ray_executor import RayExecutor, ShippedFiles, init_ray, node_weights_dir
 from toolkit.core.registry import TRACKERS, create_dataset
-from toolkit.runner import JobsFailed, RunSpec, run
+from toolkit.run import JobsFailed, RunSpec, run
+from toolkit.run.ray import RayExecutor, ShippedFiles, init_ray, node_weights_dir
 from trackers.opencv import KCFTracker
 
 

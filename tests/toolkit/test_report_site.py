@@ -24,7 +24,7 @@ from toolkit.cli import main
 from toolkit.evaluation.report import evaluate, save_report
 from toolkit.core.registry import create_dataset
 from toolkit.report_site import build, frames
-from toolkit.runner import RunSpec, run
+from toolkit.run import RunSpec, run
 
 REPO = Path(__file__).resolve().parents[2]
 COMPARE = REPO / "results" / "darklighter_acceptance" / "csrt" / "compare.json"

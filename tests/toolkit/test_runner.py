@@ -12,7 +12,7 @@ from tests.conftest import assert_killed_run_resumes
 from toolkit.cli import main
 from toolkit.core.io import read_boxes
 from toolkit.core.registry import create_dataset
-from toolkit.runner import RunSpec, feather_blend, roi_window, run
+from toolkit.run import RunSpec, feather_blend, roi_window, run
 
 
 @pytest.fixture(scope="module")
@@ -63,7 +63,7 @@ def test_worker_processes_run_numba_on_one_thread():
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor
 
-    from toolkit.runner import _init_worker
+    from toolkit.run.local import _init_worker
 
     with ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn"), initializer=_init_worker) as pool:
         assert pool.submit(_worker_numba_state).result() == (1, 2)

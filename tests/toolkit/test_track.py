@@ -2,7 +2,7 @@
 
 Fair comparison with ``toolkit run``: a video is lossy (mp4v re-encodes every frame), so the video's
 decoded frames are written back, losslessly (PNG), into a ``folder`` dataset with the sequence's
-ground truth, and ``toolkit.runner.run`` on that folder must give exactly the boxes ``toolkit track``
+ground truth, and ``toolkit.run.run`` on that folder must give exactly the boxes ``toolkit track``
 gave on the video. The image-folder source is also checked against ``toolkit run`` on the darkened
 dataset itself, where both read the very same files.
 """
@@ -19,7 +19,7 @@ import pytest
 from tests.conftest import shared_path
 from toolkit.cli import main
 from toolkit.core.io import format_boxes, read_boxes
-from toolkit.runner import RunSpec, run
+from toolkit.run import RunSpec, run
 
 COMBOS = [("nanotrack", "identity", "patch"), ("nanotrack", "darklighter", "patch"),
           ("csrt", "identity", "frame"), ("csrt", "darklighter", "frame")]

@@ -530,7 +530,7 @@ def test_weights_folder_serves_both_trackers(tmp_path, monkeypatch):
 def test_roi_and_frame_modes_run_through_the_stepper(checkpoints, runs, mode):
     """The runner enhances a window (roi) or the whole frame (frame) for DiMP as for any tracker: the
     tracker sees the enhanced pixels, so it leaves the golden (un-enhanced) track."""
-    from toolkit.runner import GroupStepper, RunSpec
+    from toolkit.run import GroupStepper, RunSpec
 
     images = runs.images("dimp50", "boat5")[:2]
     box = runs.meta("dimp50")["sequences"]["boat5"]["init_box_xywh"]

@@ -11,7 +11,7 @@ from tests.conftest import shared_path
 from tests.trackers.helpers import INIT_BOX, assert_golden, golden_run, person11_frames
 from toolkit.core.errors import ToolkitError
 from toolkit.core.registry import ENHANCERS, TRACKERS, create_dataset, create_tracker
-from toolkit.runner import RunSpec, track_sequence
+from toolkit.run import RunSpec, track_sequence
 from trackers.models.onnx_shapes import free_spatial_dims
 
 

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from toolkit.core.registry import create_dataset
-from toolkit.runner import RunSpec, track_sequence
+from toolkit.run import RunSpec, track_sequence
 
 
 def mean_iou(a: np.ndarray, b: np.ndarray) -> float:

@@ -250,7 +250,7 @@ def map_size_param(name: str, size: Optional[int], explicit: bool = True) -> dic
 
 
 def specs_from_args(args) -> list:
-    from toolkit.runner import RunSpec
+    from toolkit.run import RunSpec
 
     if args.name and len(args.tracker) * len(args.enhancer) > 1:
         raise ToolkitError("--name needs exactly one tracker and one enhancer")

@@ -20,13 +20,13 @@ def add_arguments(sub) -> None:
 
 
 def run(args) -> int:
-    from toolkit.runner import Interrupted, JobsFailed, LocalExecutor, stop_on_signals
-    from toolkit.runner import run as run_specs
+    from toolkit.run import Interrupted, JobsFailed, LocalExecutor, stop_on_signals
+    from toolkit.run import run as run_specs
 
     if args.workers is not None and args.workers < 1:
         raise ToolkitError("--workers must be at least 1")
     if args.executor == "ray":
-        from toolkit.ray_executor import RayExecutor
+        from toolkit.run.ray import RayExecutor
 
         executor = RayExecutor(address=args.ray_address, num_cpus=args.workers, cpus_per_job=args.cpus_per_job,
                                gpus_per_job=args.gpus_per_job, max_retries=args.max_retries)

@@ -39,7 +39,7 @@ def add_arguments(sub) -> None:
 
 
 def run(args) -> int:
-    from toolkit.runner import RunSpec
+    from toolkit.run import RunSpec
     from toolkit.track import parse_box, track_video
 
     init_box = parse_box(args.init)

@@ -1,18 +1,18 @@
-"""Run the runner's jobs as Ray tasks, on a local Ray instance or a cluster (``toolkit run --executor ray``).
+"""The Ray executor: a plan's jobs as Ray tasks, on a local Ray instance or a cluster (``toolkit run --executor ray``).
 
-One job (the runs of one group on one sequence, planned by :func:`toolkit.runner.plan_run`) is one
+One job (the runs of one group on one sequence, planned by :func:`toolkit.run.plan.plan_run`) is one
 Ray task. No shared file system is assumed: the driver reads each sequence's encoded frame files
 once and puts the bytes into Ray's object store (the task decodes them with ``cv2.imdecode``, the
 decoder behind ``cv2.imread``, so it sees the pixels the local runner sees), and it ships the same
 way the weights the plug-ins load and any plug-in registered at run time. The task returns boxes
-and per-frame timings; the driver writes every result file, atomically, through the runner, so the
-layout and the resume behaviour are the local runner's. A task whose worker process dies is retried
+and per-frame timings; the driver writes every result file, atomically (:mod:`toolkit.run.driver`), so
+the layout and the resume behaviour are the local executor's. A task whose worker process dies is retried
 ``max_retries`` times; a job that still fails is reported with its sequence and error while the
 others finish. Nodes of a cluster need the toolkit installed (same version) — the repository is not
 uploaded. A node keeps the weights it received in a folder private to its user (mode 0700) and uses a
 copy there only when its content has the digest it was shipped with, so a file planted under the
 predictable name is replaced, never loaded. Planning (run.json, the configuration check, the run
-folders' locks) is the local runner's, so resuming and exclusion behave the same on Ray.
+folders' locks) is the local executor's, so resuming and exclusion behave the same on Ray.
 """
 
 from __future__ import annotations
@@ -22,7 +22,7 @@ import hashlib
 import os
 import sys
 import tempfile
-from collections import deque
+from collections import Counter, deque
 from pathlib import Path
 from typing import Callable, Optional
 
@@ -30,7 +30,10 @@ import numpy as np
 
 from toolkit.core.errors import ToolkitError
 from toolkit.core.registry import accepts_parameter
-from toolkit.runner import FILE_PARAMS, THREAD_VARIABLES, Job, JobFailure, Plan, RunSpec, SequenceResult
+from toolkit.run.plan import Job, JobFailure, Plan
+from toolkit.run.spec import FILE_PARAMS, RunSpec
+from toolkit.run.stepper import SequenceResult, track_sequence_group
+from toolkit.run.threads import THREAD_VARIABLES, set_thread_count
 
 INSTALL_HINT = 'pip install ".[ray]"'
 
@@ -149,7 +152,7 @@ def _has_digest(path: Path, expected: str) -> bool:
 
 
 class ShippedSequence:
-    """What :func:`toolkit.runner.track_sequence_group` needs of a sequence, from encoded frame bytes."""
+    """What :func:`toolkit.run.stepper.track_sequence_group` needs of a sequence, from encoded frame bytes."""
 
     def __init__(self, name: str, ground_truth: np.ndarray, encoded: list[bytes], frame_names: list[str]):
         self.name, self.ground_truth = name, ground_truth
@@ -206,8 +209,6 @@ def run_task(specs: list[RunSpec], name: str, ground_truth: np.ndarray, encoded:
     the weights to write locally, keyed by (params attribute, parameter).
     """
     import ray
-
-    from toolkit.runner import set_thread_count, track_sequence_group
 
     # runtime_env set the variables before torch or numba could load; OpenCV's pool is set here
     set_thread_count(threads)
@@ -315,97 +316,136 @@ class RayExecutor:
         from tqdm import tqdm
 
         self._check_resources(ray)
-        threads = max(1, int(self.cpus_per_job))
-        task = ray.remote(run_task).options(
+        desc = f"{len(plan.specs)} run(s), {self.describe}{plan.describe_done()}"
+        with tqdm(total=plan.frames, desc=desc, unit="frame", disable=None if progress else True, leave=True) as bar:
+            return _Dispatch(ray, self, plan, on_done, bar).run()
+
+    def remote_task(self, ray, threads: int):
+        """:func:`run_task` as a Ray remote function with this executor's resources, retries and threads."""
+        return ray.remote(run_task).options(
             num_cpus=self.cpus_per_job, num_gpus=self.gpus_per_job, max_retries=self.max_retries,
             retry_exceptions=False,  # only a dead worker is retried; an exception would only repeat
             runtime_env={"env_vars": {variable: str(threads) for variable in THREAD_VARIABLES}})
-        slots = max(1, int(self.cluster_cpus // self.cpus_per_job))
-        window = self.in_flight or 2 * slots
 
-        # jobs of one sequence next to each other, so its frames leave the object store early; the
-        # longest sequences first, so the last tasks to finish are short ones
-        by_sequence: dict[str, list[Job]] = {}
-        for job in plan.jobs:
-            by_sequence.setdefault(job.sequence.name, []).append(job)
-        queue = deque(job for jobs in sorted(by_sequence.values(), key=lambda jobs: -sum(j.frames for j in jobs))
-                      for job in jobs)
-        remaining = {name: len(jobs) for name, jobs in by_sequence.items()}
-        frames: dict[str, tuple] = {}  # sequence name → (object ref of its encoded frames, frame paths)
-        shipped: dict[str, object] = {}  # weights path → object ref of its ShippedFiles
-        plugins = _user_plugins(plan.specs)
-        failures: list[JobFailure] = []
 
-        def files_of(spec: RunSpec) -> dict:
-            wanted = {}
-            for attribute, kind, plugin in (("tracker_params", "tracker", spec.tracker),
-                                            ("enhancer_params", "enhancer", spec.enhancer)):
-                params = getattr(spec, attribute)
-                for key in FILE_PARAMS:
-                    path = params.get(key)
-                    if path is None and key == "weights" and accepts_parameter(kind, plugin, "weights", unreadable=False):
-                        path = plan.weights.get(spec.run_name, {}).get(kind)  # found by default on the driver
-                    if path is not None:
-                        if str(path) not in shipped:
-                            shipped[str(path)] = ray.put(ShippedFiles.pack(str(path)))
-                        wanted[(attribute, key)] = shipped[str(path)]
-            return wanted
+def job_order(jobs: list[Job]) -> deque:
+    """Jobs of one sequence next to each other, so its frames leave the object store early; the longest
+    sequences first, so the last tasks to finish are short ones."""
+    by_sequence: dict[str, list[Job]] = {}
+    for job in jobs:
+        by_sequence.setdefault(job.sequence.name, []).append(job)
+    return deque(job for jobs in sorted(by_sequence.values(), key=lambda jobs: -sum(j.frames for j in jobs))
+                 for job in jobs)
 
-        def submit(job: Job):
-            sequence = job.sequence
-            if sequence.name not in frames:
-                paths = sequence.frame_paths  # a missing folder or a count mismatch: ToolkitError
-                try:
-                    encoded = [path.read_bytes() for path in paths]
-                except OSError as exc:
-                    raise ToolkitError(f"cannot read frame: {exc.strerror or exc}", exc.filename) from None
-                frames[sequence.name] = (ray.put(encoded), [str(p) for p in paths])
-            ref, names = frames[sequence.name]
-            return task.remote(job.specs, sequence.name, np.asarray(sequence.ground_truth), ref, names,
-                               [files_of(spec) for spec in job.specs], plugins, threads, self.gpus_per_job > 0)
 
-        def finished(job: Job) -> None:
-            remaining[job.sequence.name] -= 1
-            if remaining[job.sequence.name] == 0:
-                frames.pop(job.sequence.name, None)  # the last reference: Ray frees the frame bytes
+class _Dispatch:
+    """One plan's jobs through Ray: submits tasks while fewer than ``window`` are out, collects each
+    one that comes back, and keeps the state they share.
 
-        def fail(job: Job, error: str) -> None:
-            failures.append(JobFailure(job.sequence.name, [s.run_name for s in job.specs], error))
-            bar.set_postfix(failed=len(failures))
+    A sequence's encoded frames go to the object store once, at the first submission of a job of it,
+    and leave it after its last job settles; each weights file goes there once. A job that cannot be
+    submitted (its frames unreadable), a task that returns a :class:`TaskError`, and a task whose
+    worker died after every retry are failures; every other task's outputs go to ``on_done``.
+    """
 
-        pending: dict = {}  # object ref → job
-        desc = f"{len(plan.specs)} run(s), {self.describe}{plan.describe_done()}"
-        with tqdm(total=plan.frames, desc=desc, unit="frame", disable=None if progress else True, leave=True) as bar:
+    def __init__(self, ray, executor: RayExecutor, plan: Plan, on_done: Callable[[Job, list[SequenceResult]], None],
+                 bar):
+        self.ray, self.plan, self.on_done, self.bar = ray, plan, on_done, bar
+        self.threads = max(1, int(executor.cpus_per_job))
+        self.use_cuda = executor.gpus_per_job > 0
+        self.max_retries = executor.max_retries
+        self.task = executor.remote_task(ray, self.threads)
+        slots = max(1, int(executor.cluster_cpus // executor.cpus_per_job))
+        self.window = executor.in_flight or 2 * slots
+        self.queue = job_order(plan.jobs)
+        self.remaining = Counter(job.sequence.name for job in self.queue)  # sequence name → jobs not settled
+        self.frames: dict[str, tuple] = {}  # sequence name → (object ref of its encoded frames, frame paths)
+        self.shipped: dict[str, object] = {}  # weights path → object ref of its ShippedFiles
+        self.plugins = _user_plugins(plan.specs)
+        self.pending: dict = {}  # object ref → job
+        self.failures: list[JobFailure] = []
+
+    def run(self) -> list[JobFailure]:
+        try:
+            while self.queue or self.pending:
+                self.fill()
+                if self.pending:
+                    self.collect()
+        except BaseException:  # interrupted: stop the work still out, keep what was written
+            for ref in self.pending:
+                self.ray.cancel(ref, force=True)
+            raise
+        return self.failures
+
+    def fill(self) -> None:
+        """Submit queued jobs until ``window`` tasks are out; a job that cannot be submitted fails here."""
+        while self.queue and len(self.pending) < self.window:
+            job = self.queue.popleft()
             try:
-                while queue or pending:
-                    while queue and len(pending) < window:
-                        job = queue.popleft()
-                        try:
-                            pending[submit(job)] = job
-                        except ToolkitError as exc:
-                            fail(job, str(exc))
-                            finished(job)
-                            bar.update(job.frames)
-                    if not pending:
-                        continue
-                    ready, _ = ray.wait(list(pending), num_returns=1)
-                    for ref in ready:
-                        job = pending.pop(ref)
-                        try:
-                            outputs = ray.get(ref)
-                        except ray.exceptions.RayError as exc:
-                            if os.environ.get("TOOLKIT_DEBUG"):
-                                print(exc, file=sys.stderr)
-                            fail(job, describe_failure(exc, self.max_retries))
-                        else:
-                            if isinstance(outputs, TaskError):
-                                fail(job, outputs.message)
-                            else:
-                                on_done(job, outputs)
-                        finished(job)
-                        bar.update(job.frames)
-            except BaseException:  # interrupted: stop the work still out, keep what was written
-                for ref in pending:
-                    ray.cancel(ref, force=True)
-                raise
-        return failures
+                self.pending[self.submit(job)] = job
+            except ToolkitError as exc:
+                self.fail(job, str(exc))
+                self.settle(job)
+
+    def collect(self) -> None:
+        """Wait for one task and take what it returned (outputs, a user error, or a dead worker)."""
+        ready, _ = self.ray.wait(list(self.pending), num_returns=1)
+        for ref in ready:
+            job = self.pending.pop(ref)
+            try:
+                outputs = self.ray.get(ref)
+            except self.ray.exceptions.RayError as exc:
+                if os.environ.get("TOOLKIT_DEBUG"):
+                    print(exc, file=sys.stderr)
+                self.fail(job, describe_failure(exc, self.max_retries))
+            else:
+                if isinstance(outputs, TaskError):
+                    self.fail(job, outputs.message)
+                else:
+                    self.on_done(job, outputs)
+            self.settle(job)
+
+    def submit(self, job: Job):
+        """Start ``job``'s task; its sequence's frames go to the object store first if they are not there."""
+        ref, names = self.frames_of(job.sequence)
+        return self.task.remote(job.specs, job.sequence.name, np.asarray(job.sequence.ground_truth), ref, names,
+                                [self.files_of(spec) for spec in job.specs], self.plugins, self.threads,
+                                self.use_cuda)
+
+    def frames_of(self, sequence) -> tuple:
+        """(object ref of the sequence's encoded frame files, their paths), read and put there once."""
+        if sequence.name not in self.frames:
+            paths = sequence.frame_paths  # a missing folder or a count mismatch: ToolkitError
+            try:
+                encoded = [path.read_bytes() for path in paths]
+            except OSError as exc:
+                raise ToolkitError(f"cannot read frame: {exc.strerror or exc}", exc.filename) from None
+            self.frames[sequence.name] = (self.ray.put(encoded), [str(p) for p in paths])
+        return self.frames[sequence.name]
+
+    def files_of(self, spec: RunSpec) -> dict:
+        """The object refs of the weights ``spec``'s plug-ins load, keyed by (params attribute, parameter)."""
+        wanted = {}
+        for attribute, kind, plugin in (("tracker_params", "tracker", spec.tracker),
+                                        ("enhancer_params", "enhancer", spec.enhancer)):
+            params = getattr(spec, attribute)
+            for key in FILE_PARAMS:
+                path = params.get(key)
+                if path is None and key == "weights" and accepts_parameter(kind, plugin, "weights", unreadable=False):
+                    path = self.plan.weights.get(spec.run_name, {}).get(kind)  # found by default on the driver
+                if path is not None:
+                    if str(path) not in self.shipped:
+                        self.shipped[str(path)] = self.ray.put(ShippedFiles.pack(str(path)))
+                    wanted[(attribute, key)] = self.shipped[str(path)]
+        return wanted
+
+    def fail(self, job: Job, error: str) -> None:
+        self.failures.append(JobFailure(job.sequence.name, [s.run_name for s in job.specs], error))
+        self.bar.set_postfix(failed=len(self.failures))
+
+    def settle(self, job: Job) -> None:
+        """``job`` is done with, well or not: count its frames, and free its sequence's frames after its last job."""
+        self.remaining[job.sequence.name] -= 1
+        if self.remaining[job.sequence.name] == 0:
+            self.frames.pop(job.sequence.name, None)  # the last reference: Ray frees the frame bytes
+        self.bar.update(job.frames)
