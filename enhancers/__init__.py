@@ -1,6 +1,58 @@
-"""Low-light image enhancers; each module registers one with ``@register_enhancer``."""
+"""Low-light image enhancers, declared here without being imported (torch loads only when one is built).
 
-from enhancers import darklighter, enlightengan, identity, lime, zerodce  # noqa: F401  (registers)
-from enhancers.base import Enhancer
+Each row names the module and class that implement an enhancer, what ``toolkit list`` shows of it
+(its marks, the map size it tracks with) and its **tags**, the named weights it can load:
+``--enhancer darklighter.synthdark_s350`` is DarkLighter with our weights, a bare ``darklighter``
+its default tag (the authors'). The module registers the class with ``@register_enhancer`` when the
+registry first imports it (:mod:`toolkit.core.registry`). A new built-in enhancer adds one row
+here; a user's own enhancer just uses ``@register_enhancer("name", tags={...})``.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from toolkit.core.paths import SHARED_REFERENCE
+from toolkit.core.registry import ENHANCERS, Tag
 
 __all__ = ["Enhancer"]
+
+HERE = Path(__file__).resolve().parent
+#: the long side of the learned enhancers' maps on frames in `run` and `track` (their ``map_size``)
+TRACKING_MAP_SIZE = 320
+ENLIGHTENGAN_PUBLISHED = ("the authors publish 200_net_G_A.pth as a Google Drive download linked from the README of "
+                          "https://github.com/VITA-Group/EnlightenGAN")
+OURS = "ours: `make weights`, 350 steps on synthdark's seed-1 day frames and lime_lowlight (model card beside it)"
+
+
+def _learned(name: str, authors_file: str, authors_about: str) -> dict:
+    """The tags of DarkLighter and Zero-DCE: the authors' checkpoint in ../shared, and ours, committed."""
+    return {"authors": Tag({"weights": SHARED_REFERENCE / name / authors_file}, authors_about),
+            "synthdark_s350": Tag({"weights": HERE / name / "weights" / f"{name}_synthdark_s350.pth"}, OURS)}
+
+
+ENHANCERS.declare("identity", "enhancers.identity:Identity", "No enhancement (the baseline run of every tracker).")
+ENHANCERS.declare("lime", "enhancers.lime:LIME",
+                  "LIME (TIP 2017): illumination map = refined max-RGB, image / map^γ; no learned parameters.")
+ENHANCERS.declare("darklighter", "enhancers.darklighter:DarkLighter",
+                  "DarkLighter ME-Net (IROS 2021): 8 illumination-gain and noise maps, S_i = (S_{i-1} - N_i) * E_i.",
+                  tags=_learned("darklighter", "official_Epoch193.pth", "the authors' released checkpoint (Epoch193)"),
+                  marks=("trainable", "export"), defaults={"map_size": TRACKING_MAP_SIZE})
+ENHANCERS.declare("zerodce", "enhancers.zerodce:ZeroDCE",
+                  "Zero-DCE (CVPR 2020): 8 iterations of a pixel-wise quadratic curve, x + r(x² - x).",
+                  tags=_learned("zerodce", "official_Epoch99.pth", "the authors' released checkpoint (Epoch99)"),
+                  marks=("trainable", "export"), defaults={"map_size": TRACKING_MAP_SIZE})
+ENHANCERS.declare("enlightengan", "enhancers.enlightengan:EnlightenGAN",
+                  "EnlightenGAN (TIP 2021): attention-guided U-Net generator, output = x + A·G(x, A).",
+                  # not bundled: the tag names where to put the download
+                  tags={"authors": Tag({"weights": HERE / "enlightengan" / "weights" / "200_net_G_A.pth"},
+                                       ENLIGHTENGAN_PUBLISHED)},
+                  marks=("export",), defaults={"map_size": TRACKING_MAP_SIZE})
+
+
+def __getattr__(name: str):
+    if name == "Enhancer":  # the base class, imported on demand like the plug-ins (it imports torch)
+        from enhancers.base import Enhancer
+
+        return Enhancer
+    raise AttributeError(f"module 'enhancers' has no attribute {name!r}")

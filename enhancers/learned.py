@@ -129,7 +129,12 @@ class LearnedEnhancer(Enhancer):
 
     @classmethod
     def default_weights(cls) -> Optional[str]:
-        raise NotImplementedError
+        """The weights file of the enhancer's default tag, if it is here (its tags are declared with
+        its registry entry: ``enhancers/__init__.py`` for the built-ins, ``toolkit list`` shows them)."""
+        from toolkit.core.registry import ENHANCERS
+
+        name = getattr(cls, "registered_name", None)
+        return ENHANCERS.default_file(name) if name in ENHANCERS else None
 
     @classmethod
     def availability(cls) -> tuple[bool, str]:

@@ -21,8 +21,8 @@ import numpy as np
 
 from toolkit.core.paths import SHARED
 from toolkit.core.registry import ENHANCERS, create_enhancer, create_tracker
+from toolkit.core.weights import find_weights
 from toolkit.run.stepper import TimedEnhancer
-from trackers.siamese import find_weights
 
 FRAMES = SHARED / "data" / "uavdark135_person11"
 INIT_BOX = (1045, 518, 110, 366)  # the walking person in frame 1 (the Siamese goldens' box)

@@ -95,7 +95,7 @@ def recipe_for(name: str) -> Recipe:
 def trainable_enhancers() -> list[str]:
     from toolkit.core.registry import ENHANCERS
 
-    return [e.name for e in ENHANCERS if getattr(e.factory, "training_recipe", None)]
+    return [e.name for e in ENHANCERS if "trainable" in e.marks]  # declared: no enhancer module is imported
 
 
 def authors_init(model: nn.Module, generator: torch.Generator) -> None:

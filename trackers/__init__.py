@@ -1,6 +1,48 @@
-"""Single-object trackers; each module registers its trackers with ``@register_tracker``."""
+"""Single-object trackers, declared here without being imported (torch loads only when one is built).
 
-from trackers import dimp, nanotrack, opencv, siamapn, siamrpnpp  # noqa: F401  (registers)
-from trackers.base import Tracker
+Each row names the module and class that implement a tracker, what ``toolkit list`` shows of it,
+and its tags (``nanotrack.opencv``); the module registers the class with ``@register_tracker``
+when the registry first imports it (:mod:`toolkit.core.registry`). A new built-in tracker adds one
+row here; a user's own tracker just uses ``@register_tracker("name")``.
+"""
+
+from __future__ import annotations
+
+from toolkit.core.registry import TRACKERS, Tag
 
 __all__ = ["Tracker"]
+
+for _name, _doc in (("csrt", "OpenCV CSRT (discriminative correlation filter with channel and spatial reliability)."),
+                    ("kcf", "OpenCV KCF (kernelized correlation filter)."),
+                    ("mil", "OpenCV MIL (multiple-instance learning; not deterministic across sequence order)."),
+                    ("mosse", "OpenCV MOSSE (minimum output sum of squared error filter; cv2.legacy).")):
+    TRACKERS.declare(_name, f"trackers.opencv:{_name.upper()}Tracker", _doc)
+
+# the availability checks are the classes' own; their modules import no torch, only numpy and cv2
+TRACKERS.declare("nanotrack", "trackers.nanotrack:NanoTrack",
+                 "NanoTrack v2 (ONNX via onnxruntime); presets 'authors' (SiamTrackers) and 'opencv' (cv2.TrackerNano).",
+                 tags={"authors": Tag({"preset": "authors"}, "SiamTrackers' Python NanoTracker with configv2.yaml"),
+                       "opencv": Tag({"preset": "opencv"}, "OpenCV 5.1's cv2.TrackerNano: its constants and C++ "
+                                                           "arithmetic (integer boxes)")},
+                 availability="trackers.nanotrack:NanoTrack.availability")
+TRACKERS.declare("siamapn", "trackers.siamapn:SiamAPN",
+                 "SiamAPN (authors' architecture and tracking); needs --weights (authors' general_model.pth).",
+                 availability="trackers.siamapn:SiamAPN.availability")
+TRACKERS.declare("siamrpnpp", "trackers.siamrpnpp:SiamRPNpp",
+                 "SiamRPN++ AlexNet (pysot siamrpn_alex_dwxcorr); needs --weights (pysot model zoo).",
+                 availability="trackers.siamrpnpp:SiamRPNpp.availability")
+TRACKERS.declare("dimp50", "trackers.dimp:DiMP50",
+                 "DiMP-50 (pytracking dimp50 parameters); needs its checkpoint (pytracking MODEL_ZOO dimp50.pth).",
+                 availability="trackers.dimp:DiMP50.availability")
+TRACKERS.declare("prdimp50", "trackers.dimp:PrDiMP50",
+                 "PrDiMP-50 (pytracking prdimp50 parameters); needs its checkpoint (pytracking MODEL_ZOO "
+                 "prdimp50.pth.tar).",
+                 availability="trackers.dimp:PrDiMP50.availability")
+
+
+def __getattr__(name: str):
+    if name == "Tracker":  # the base class, imported on demand like the plug-ins
+        from trackers.base import Tracker
+
+        return Tracker
+    raise AttributeError(f"module 'trackers' has no attribute {name!r}")

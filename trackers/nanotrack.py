@@ -1,6 +1,7 @@
 """NanoTrack v2 (HonglinChu/SiamTrackers): the released ONNX networks through onnxruntime, our post-processing.
 
-Two presets (``../shared/reference/nanotrack/README.md``):
+Two presets (``../shared/reference/nanotrack/README.md``), also its tags ``nanotrack.authors`` and
+``nanotrack.opencv`` (declared in :mod:`trackers`):
 
 * ``authors`` (default): the SiamTrackers Python ``NanoTracker`` with ``configv2.yaml`` — exemplar
   127, instance 255, 16×16 score map (TRACK.OUTPUT_SIZE), stride 16, points −128 + 16k (k = 0..15,
@@ -25,7 +26,6 @@ copies in ``../shared/reference/nanotrack``.
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 from typing import Optional
 
@@ -34,7 +34,8 @@ import numpy as np
 from toolkit.core.paths import SHARED_REFERENCE
 from toolkit.core.errors import ToolkitError
 from toolkit.core.registry import register_tracker
-from trackers.siamese import WEIGHTS_ENV, SiameseConfig, SiameseTracker, hanning_window, softmax_foreground
+from toolkit.core.weights import WEIGHTS_ENV, find_weights
+from trackers.siamese import SiameseConfig, SiameseTracker, hanning_window, softmax_foreground
 
 BACKBONE, HEAD = "nanotrack_backbone_sim.onnx", "nanotrack_head_sim.onnx"
 SHARED_MODELS = SHARED_REFERENCE / "nanotrack"
@@ -62,7 +63,7 @@ def find_models(weights: Optional[str] = None) -> Optional[Path]:
             raise ToolkitError(f"nanotrack: --weights must be a folder holding {BACKBONE} and {HEAD} "
                                f"(NanoTrack v2, {RELEASE})", folder)
         return folder
-    for candidate in (os.environ.get(WEIGHTS_ENV), SHARED_MODELS):
+    for candidate in (find_weights(None), SHARED_MODELS):  # $TOOLKIT_WEIGHTS may be another tracker's
         if candidate and _holds_models(Path(candidate)):
             return Path(candidate)
     return None

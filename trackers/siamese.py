@@ -45,6 +45,7 @@ import cv2
 import numpy as np
 
 from toolkit.core.errors import ToolkitError
+from toolkit.core.weights import WEIGHTS_ENV, find_weights
 from trackers.base import Box, Tracker
 
 
@@ -317,16 +318,6 @@ class SiameseTracker(Tracker):
 
 
 # -- shared pieces of the subclasses ----------------------------------------------------------------------
-WEIGHTS_ENV = "TOOLKIT_WEIGHTS"
-
-
-def find_weights(weights: Optional[str]) -> Optional[str]:
-    """The ``weights`` parameter (``--weights PATH``), else ``$TOOLKIT_WEIGHTS``, else None."""
-    import os
-
-    return str(weights) if weights else (os.environ.get(WEIGHTS_ENV) or None)
-
-
 def decode_anchor_deltas(loc: np.ndarray, anchors: np.ndarray) -> np.ndarray:
     """pysot's ``_convert_bbox``: (4, N) deltas + (N, 4) anchors (cx, cy, w, h) → (4, N) boxes.
 

@@ -13,12 +13,14 @@ give outputs up to 93 grey levels apart (``../shared/reference/enlightengan/READ
 bilinearly downscaled copy and its residual r (conv10's output) is upsampled and applied at full
 resolution, out = x + A · up(r), with the full-resolution attention map A. None or 0 runs at full
 resolution, as the authors' code (what ``toolkit enhance`` does by default).
+
+Its tag ``enlightengan.authors`` (the default) is the authors' file at
+``enhancers/enlightengan/weights/200_net_G_A.pth``, where a download is put: it is not bundled.
 """
 
 from __future__ import annotations
 
 import os
-from pathlib import Path
 from typing import Optional
 
 import numpy as np
@@ -29,19 +31,15 @@ from enhancers.base import Enhancer
 from enhancers.enlightengan.fast import FastGenerator, onednn_available
 from enhancers.enlightengan.model import (MACS_PER_PIXEL, EnlightenGANGenerator, attention_map, network_input,
                                           saved_image, upsample)
-from toolkit.core.paths import SHARED_REFERENCE
-from toolkit.core.weights import DENORMAL_FLUSH, find_weights, read_state_dict
+from enhancers import ENLIGHTENGAN_PUBLISHED as WHERE_PUBLISHED
+from enhancers import TRACKING_MAP_SIZE
+from toolkit.core.weights import DENORMAL_FLUSH, read_state_dict
 from toolkit.core.errors import ToolkitError
-from toolkit.core.registry import register_enhancer
+from toolkit.core.registry import ENHANCERS, register_enhancer
 
 __all__ = ["EnlightenGAN", "EnlightenGANGenerator", "load_generator"]
 
-WEIGHTS_ENV = "TOOLKIT_ENLIGHTENGAN_WEIGHTS"
 AUTHORS_FILE = "200_net_G_A.pth"
-WHERE_PUBLISHED = ("the authors publish 200_net_G_A.pth as a Google Drive download linked from the README of "
-                   "https://github.com/VITA-Group/EnlightenGAN")
-#: long side of the generator's input on frames when tracking (see the module docstring and the README)
-TRACKING_MAP_SIZE = 320
 MIN_SIDE = 16  # a bounded copy keeps each side >= 16 px (one padding multiple)
 
 
@@ -92,8 +90,10 @@ class EnlightenGAN(Enhancer):
         super().__init__(device)
         self.weights = weights or self.default_weights()
         if self.weights is None:
-            raise ToolkitError(f"enlightengan: no weights; {WHERE_PUBLISHED} — pass it with --enhancer-weights "
-                               f"PATH (--weights in `toolkit enhance`/`export`) or set ${WEIGHTS_ENV}")
+            raise ToolkitError(f"enlightengan: no weights; {WHERE_PUBLISHED} — put it at "
+                               f"{ENHANCERS.get('enlightengan').tags['authors'].params['weights']} (the tag "
+                               f"enlightengan.authors) or pass it with --enhancer-weights PATH (--weights in "
+                               f"`toolkit enhance`/`export`)")
         if map_size is not None and map_size < 0:
             raise ToolkitError(f"enlightengan: map_size must be >= 0 (0 = full resolution), got {map_size}")
         self.map_size = map_size or None
@@ -106,8 +106,8 @@ class EnlightenGAN(Enhancer):
 
     @classmethod
     def default_weights(cls) -> Optional[str]:
-        return find_weights(WEIGHTS_ENV, Path(__file__).resolve().parent / "weights" / AUTHORS_FILE,
-                            SHARED_REFERENCE / "enlightengan" / AUTHORS_FILE)
+        """The file of the default tag, ``enlightengan.authors`` (declared in :mod:`enhancers`), if it is here."""
+        return ENHANCERS.default_file("enlightengan")
 
     @classmethod
     def availability(cls) -> tuple[bool, str]:

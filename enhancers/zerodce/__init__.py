@@ -3,12 +3,12 @@
 Registered as ``zerodce``; the network is the authors' (``e_conv1`` … ``e_conv7``), so their
 ``Epoch99.pth`` loads with ``strict=True``. Seven 3×3 convolutions of 32 channels with ReLU,
 ``e_conv5`` on [x3, x4], ``e_conv6`` on [x2, x5], ``e_conv7`` 64→24 on [x1, x6] with tanh
-(``../shared/reference/README.md`` Part C).
+(``../shared/reference/README.md`` Part C). Weights: its tags ``zerodce.authors`` (the default) and
+``zerodce.synthdark_s350``, declared in :mod:`enhancers`, or any file given as ``weights``.
 """
 
 from __future__ import annotations
 
-from pathlib import Path
 from typing import Optional
 
 import numba
@@ -18,8 +18,6 @@ import torch.nn.functional as F
 from torch import nn
 
 from enhancers.learned import LearnedEnhancer, apply_upsampled_maps
-from toolkit.core.paths import SHARED_REFERENCE
-from toolkit.core.weights import find_weights
 from toolkit.core.registry import register_enhancer
 
 ITERATIONS = 8
@@ -97,9 +95,3 @@ class ZeroDCE(LearnedEnhancer):
 
     model_class = DCENet
     training_recipe = "enhancers.zerodce.recipe"  # toolkit train: the network and its losses
-
-    @classmethod
-    def default_weights(cls) -> Optional[str]:
-        return find_weights("TOOLKIT_ZERODCE_WEIGHTS",
-                            Path(__file__).resolve().parent / "weights" / "zerodce_toolkit.pth",
-                            SHARED_REFERENCE / "zerodce" / "official_Epoch99.pth")

@@ -27,8 +27,9 @@ import torch
 
 from enhancers.enlightengan import EnlightenGAN, EnlightenGANGenerator, load_generator
 from enhancers.enlightengan.model import attention_map, network_input, saved_image
-from tests.conftest import shared_path
+from tests.conftest import REPO, shared_path
 from toolkit.core.errors import ToolkitError
+from toolkit.core.registry import create_enhancer
 
 SMALL = ["crop127x127", "crop255x143", "crop145x160", "wide2403x37", "lime6"]
 LARGE = ["lime4", "lime2", "lime10", "uav00001_1280x720", "uav00001"]
@@ -175,16 +176,21 @@ def test_a_wrong_file_is_a_one_line_error_naming_the_keys(weights, tmp_path):
         EnlightenGAN(weights=str(tmp_path / "absent.pth"))
 
 
-def test_without_weights_the_error_says_where_the_authors_publish_them(monkeypatch):
-    monkeypatch.delenv("TOOLKIT_ENLIGHTENGAN_WEIGHTS", raising=False)
+def test_without_weights_the_error_says_where_the_authors_publish_them():
     if EnlightenGAN.default_weights() is not None:
-        pytest.skip("a 200_net_G_A.pth is installed where the enhancer looks by default")
+        pytest.skip("a 200_net_G_A.pth is installed where its tag enlightengan.authors looks")
     with pytest.raises(ToolkitError) as info:
         EnlightenGAN()
     message = str(info.value)
     assert "\n" not in message and "github.com/VITA-Group/EnlightenGAN" in message
     assert "Google Drive" in message and "--enhancer-weights" in message
     assert EnlightenGAN.availability()[0] is False
+    with pytest.raises(ToolkitError) as info:  # by name, as the command line builds it: the tag's file, named
+        create_enhancer("enlightengan")
+    message = str(info.value)
+    assert "\n" not in message and "Google Drive" in message
+    assert message.startswith(f"{REPO / 'enhancers/enlightengan/weights/200_net_G_A.pth'}: enhancer "
+                              "enlightengan.authors: weights file not found")
 
 
 # --- golden equivalence ---------------------------------------------------------------------------
@@ -291,7 +297,7 @@ def test_bounded_frames_apply_the_low_resolution_residual(golden, weights):
 
 
 def test_registered_with_weights_and_map_size_parameters(weights):
-    from toolkit.core.registry import accepts_parameter, create_enhancer
+    from toolkit.core.registry import accepts_parameter
 
     enhancer = create_enhancer("enlightengan", weights=str(weights["identity"]), map_size=0)
     assert isinstance(enhancer, EnlightenGAN) and enhancer.map_size is None and enhancer.learned

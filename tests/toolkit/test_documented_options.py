@@ -30,7 +30,6 @@ OUR_WEIGHTS = {"darklighter": REPO / "enhancers" / "darklighter" / "weights" / "
                "zerodce": REPO / "enhancers" / "zerodce" / "weights" / "zerodce_synthdark_s350.pth"}
 AUTHORS_WEIGHTS = {"darklighter": ("darklighter", "official_Epoch193.pth"),
                    "zerodce": ("zerodce", "official_Epoch99.pth")}
-WEIGHTS_VARIABLE = {"darklighter": "TOOLKIT_DARKLIGHTER_WEIGHTS", "zerodce": "TOOLKIT_ZERODCE_WEIGHTS"}
 
 
 @pytest.fixture(scope="module")
@@ -107,22 +106,20 @@ def test_require_shared_fails_instead_of_skipping(monkeypatch, tmp_path):
 
 
 @pytest.mark.parametrize("name", ["darklighter", "zerodce"])
-def test_enhancer_weights_variable_is_the_default_and_the_option_beats_it(name, crops, tmp_path, monkeypatch):
+def test_enhancer_tags_choose_the_weights_and_a_file_beats_the_default_tag(name, crops, tmp_path):
     authors = shared_path("reference", *AUTHORS_WEIGHTS[name])
-    variable = WEIGHTS_VARIABLE[name]
 
-    def enhance(out, *weights):
-        assert main(["enhance", "--enhancer", name, *weights, str(crops[0]), "--out", str(tmp_path / out)]) == 0
+    def enhance(out, enhancer, *weights):
+        assert main(["enhance", "--enhancer", enhancer, *weights, str(crops[0]), "--out", str(tmp_path / out)]) == 0
         return (tmp_path / out / "1.png").read_bytes()
 
-    monkeypatch.delenv(variable, raising=False)
-    assert create_enhancer(name).weights == str(authors)  # no variable: the authors' checkpoint
-    by_authors, by_ours = enhance("authors"), enhance("ours", "--weights", str(OUR_WEIGHTS[name]))
+    assert create_enhancer(name).weights == str(authors)  # a bare name: its default tag, the authors' checkpoint
+    assert create_enhancer(f"{name}.authors").weights == str(authors)
+    assert create_enhancer(f"{name}.synthdark_s350").weights == str(OUR_WEIGHTS[name])
+    by_authors, by_ours = enhance("authors", name), enhance("ours", f"{name}.synthdark_s350")
     assert by_authors != by_ours
-    monkeypatch.setenv(variable, str(OUR_WEIGHTS[name]))
-    assert create_enhancer(name).weights == str(OUR_WEIGHTS[name])
-    assert enhance("from_variable") == by_ours
-    assert enhance("option_wins", "--weights", str(authors)) == by_authors
+    assert enhance("file_beats_the_default_tag", name, "--weights", str(OUR_WEIGHTS[name])) == by_ours
+    assert enhance("authors_by_tag", f"{name}.authors") == by_authors
 
 
 @pytest.fixture
@@ -166,7 +163,8 @@ def test_list_says_whether_each_plugin_is_runnable(capsys, monkeypatch):
     assert main(["list"]) == 0
     lines = capsys.readouterr().out.splitlines()
     assert [line for line in lines if not line.startswith("  ")] == ["trackers:", "enhancers:", "datasets:"]
-    status = {line.split()[0]: line.split()[1] for line in lines if line.startswith("  ")}
+    plugins = [line for line in lines if line.startswith("  ") and not line.startswith("    ")]  # then its tags
+    status = {line.split()[0]: line.split()[1] for line in plugins}
     assert set(status) == {e.name for registry in (TRACKERS, ENHANCERS, DATASETS) for e in registry}
     assert status["csrt"] == status["identity"] == status["rendered"] == "ready"
     assert status["siamapn"] == "not" and "not runnable: no weights" in next(l for l in lines if " siamapn " in l)

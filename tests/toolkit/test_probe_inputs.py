@@ -4,7 +4,8 @@ with the failed job listed for ``run``) that names what is wrong, never a traceb
 lose an input. Extend the table when a new probe finds a case.
 
 Rows are ``(id, build, argv, exit code, text the error must hold)``: ``build(tmp)`` writes the
-hostile files under ``tmp`` and returns a dict of names substituted into ``argv`` (``{tiny}``, ...).
+hostile files under ``tmp`` and returns a dict of names substituted into ``argv`` (``{tiny}``, ...);
+its ``tag`` (enhancer, tag, file) gives an enhancer that tag for the test.
 The run-side rows (paths outside the output folder, resume with another configuration, locks, Ray
 cache, killed workers) are in ``test_probe_runs.py``.
 """
@@ -83,6 +84,13 @@ def pickled_payload(tmp: Path) -> dict:
     state["payload"] = Payload()
     torch.save(state, tmp / "evil.pth")
     return {"weights": tmp / "evil.pth", "marker": tmp / "PAYLOAD_RAN"}
+
+
+def with_tag(monkeypatch, enhancer: str, tag: str, weights: Path) -> None:
+    """Enhancer ``enhancer`` gets (or has replaced) tag ``tag`` naming ``weights``, for this test only."""
+    from toolkit.core.registry import ENHANCERS, Tag
+
+    monkeypatch.setitem(ENHANCERS.get(enhancer).tags, tag, Tag({"weights": weights}))
 
 
 def night_png(tmp: Path) -> dict:
@@ -169,13 +177,26 @@ CASES = [
     ("nanotrack: backbone and head swapped", lambda t: swapped_nanotrack(t),
      ["run", "--tracker", "nanotrack", "--weights", "{models}", "--dataset", "rendered", "--results", "{tmp}/r",
       "--no-progress"], 2, "not the NanoTrack v2 backbone (inputs input1, input2; expected input): are the two files"),
-    ("weights: $TOOLKIT_DARKLIGHTER_WEIGHTS names no file (it fell back to other weights)",
-     lambda t: {"env": ("TOOLKIT_DARKLIGHTER_WEIGHTS", str(t / "no-such.pth"))},
-     ["enhance", "--enhancer", "darklighter", "--out", "{tmp}/o", "{png}"], 2,
-     "no-such.pth: $TOOLKIT_DARKLIGHTER_WEIGHTS names no weights file"),
-    ("weights: $TOOLKIT_ZERODCE_WEIGHTS names no file", lambda t: {"env": ("TOOLKIT_ZERODCE_WEIGHTS", str(t))},
+    # named weights (tags): a tag whose file is missing is an error naming it, never other weights
+    ("weights: a tag names no file (it fell back to other weights)",
+     lambda t: {"tag": ("darklighter", "gone", t / "no-such.pth")},
+     ["enhance", "--enhancer", "darklighter.gone", "--out", "{tmp}/o", "{png}"], 2,
+     "no-such.pth: enhancer darklighter.gone: weights file not found"),
+    ("weights: the default tag's file is missing (a bare name fell back to another tag)",
+     lambda t: {"tag": ("zerodce", "authors", t / "gone.pth")},
      ["run", "--tracker", "kcf", "--mode", "frame", "--enhancer", "zerodce", "--dataset", "rendered", "--results",
-      "{tmp}/runs", "--no-progress"], 2, "$TOOLKIT_ZERODCE_WEIGHTS names no weights file"),
+      "{tmp}/runs", "--no-progress"], 2, "gone.pth: enhancer zerodce.authors: weights file not found"),
+    ("weights: an unknown tag", lambda t: {},
+     ["enhance", "--enhancer", "darklighter.nosuch", "--out", "{tmp}/o", "{png}"], 2,
+     "enhancer darklighter has no tag 'nosuch' (its tags: darklighter.authors, darklighter.synthdark_s350)"),
+    ("weights: a tag and a weights file", lambda t: {},
+     ["run", "--tracker", "kcf", "--enhancer", "darklighter.authors", "--enhancer-weights", "{png}", "--dataset",
+      "rendered", "--results", "{tmp}/runs", "--no-progress"], 2,
+     "enhancer darklighter.authors names its weights by its tag: give the tag or a weights file, not both"),
+    ("tracker: a tag's parameter given again", lambda t: {},
+     ["run", "--tracker", "nanotrack.opencv", "--tracker-param", "preset=authors", "--dataset", "rendered",
+      "--results", "{tmp}/runs", "--no-progress"], 2,
+     "tracker nanotrack.opencv already sets preset: give the tag or --tracker-param preset, not both"),
     # initial boxes that OpenCV asserts on, or that track nothing
     ("track: init box outside the frame", lambda t: {"tiny": tiny_dataset(t / "d")},
      ["track", "--video", "{tiny}/data_seq/s1", "--tracker", "csrt", "--init", "500,400,20,20", "--out", "{tmp}/t",
@@ -243,8 +264,8 @@ def test_probe(build, argv, code, expected, tmp_path, capsys, monkeypatch):
     night = names.get("night")
     before = {p: p.read_bytes() for p in night.iterdir()} if night else {}
     monkeypatch.delenv("TOOLKIT_DEBUG", raising=False)
-    if "env" in names:
-        monkeypatch.setenv(*names["env"])
+    if "tag" in names:
+        with_tag(monkeypatch, *names["tag"])
     assert main([a.format(**names) for a in argv]) == code
     err = capsys.readouterr().err
     assert expected in err, err[-800:]
@@ -264,16 +285,17 @@ LOAD_PATHS = [
      "--no-progress"],
     ["train", "darklighter", "--images", "{png}", "--out", "{tmp}/t.pth", "--steps", "1", "--vgg-weights",
      "{weights}", "--no-progress"],
-    ["env:TOOLKIT_DARKLIGHTER_WEIGHTS", "enhance", "--enhancer", "darklighter", "--out", "{tmp}/o", "{png}"],
-    ["env:TOOLKIT_ZERODCE_WEIGHTS", "enhance", "--enhancer", "zerodce", "--out", "{tmp}/o", "{png}"],
+    ["tag:darklighter", "enhance", "--enhancer", "darklighter.evil", "--out", "{tmp}/o", "{png}"],
+    ["tag:zerodce", "run", "--tracker", "kcf", "--mode", "frame", "--enhancer", "zerodce.evil", "--dataset",
+     "rendered", "--results", "{tmp}/runs", "--no-progress"],
 ]
 
 
 @pytest.mark.parametrize("argv", LOAD_PATHS, ids=lambda a: " ".join(a[:2]) + (" " + a[3] if a[0] == "train" else ""))
 def test_no_load_path_runs_a_pickled_payload(argv, tmp_path, capsys, monkeypatch):
     names = {"tmp": tmp_path, "png": shared_path("data", "lime_lowlight", "1.png"), **pickled_payload(tmp_path)}
-    if argv[0].startswith("env:"):
-        monkeypatch.setenv(argv[0][4:], str(names["weights"]))
+    if argv[0].startswith("tag:"):  # a tag of the enhancer naming the file
+        with_tag(monkeypatch, argv[0][4:], "evil", names["weights"])
         argv = argv[1:]
     code = main([a.format(**names) for a in argv])
     err = capsys.readouterr().err

@@ -125,3 +125,32 @@ def test_a_plugin_taking_a_builtin_name_is_one_line_naming_both(tmp_path):
     (line,) = done.stderr.strip().splitlines()
     assert "'lime'" in line and "enhancers.lime" in line and "(builtin)" in line
     assert "clash_plugin.MyLime" in line and "entry point clash-plugin" in line
+
+
+def test_looking_names_up_imports_no_torch(tmp_path):
+    """``toolkit list`` and ``toolkit eval`` of run folders without run.json (whose names are split
+    into tracker and enhancer by the registry, tags included) read the declarations only: neither
+    imports torch (about 3 s) nor any enhancer module."""
+    code = textwrap.dedent(f'''
+        import sys
+        from pathlib import Path
+
+        from toolkit.cli import main
+
+        assert main(["list"]) == 0
+        root, runs = Path({str(tmp_path)!r}) / "data", Path({str(tmp_path)!r}) / "runs"
+        (root / "anno").mkdir(parents=True)
+        boxes = "10,10,20,20\\n11,10,20,20\\n12,11,20,20\\n"
+        (root / "anno" / "s1.txt").write_text(boxes)
+        for run in ("kcf_identity", "nanotrack.opencv_darklighter.synthdark_s350"):
+            (runs / run).mkdir(parents=True)
+            (runs / run / "s1.txt").write_text(boxes)
+        assert main(["eval", "--dataset", "uavdark135", "--root", str(root), "--results", str(runs)]) == 0
+        heavy = [m for m in sys.modules if m.split(".")[0] == "torch" or m.startswith("enhancers.")]
+        print("IMPORTED", sorted(heavy))
+    ''')
+    done = subprocess.run([sys.executable, "-c", code], cwd=REPO, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert done.stdout.splitlines()[-1] == "IMPORTED []"
+    report = (tmp_path / "runs" / "report.json").read_text()
+    assert '"tracker": "nanotrack.opencv"' in report and '"enhancer": "darklighter.synthdark_s350"' in report

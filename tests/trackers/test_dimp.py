@@ -508,7 +508,7 @@ def test_registered_and_listed():
 
 def test_weights_folder_serves_both_trackers(tmp_path, monkeypatch):
     """A folder with the model zoo's file names serves --tracker dimp50,prdimp50 (via --weights or TOOLKIT_WEIGHTS)."""
-    from trackers.dimp.weights import find_weights
+    from trackers.dimp.weights import find_checkpoint as find_weights
 
     monkeypatch.setenv("TOOLKIT_CACHE", str(tmp_path / "cache"))
     monkeypatch.delenv("TOOLKIT_WEIGHTS", raising=False)

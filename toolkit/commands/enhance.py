@@ -16,8 +16,9 @@ def add_arguments(sub) -> None:
                                    "darklighter and zerodce at full resolution need ≈ 0.7-0.9 KB per pixel (measured "
                                    "peak: 1.9 and 2.3 GB for a 1920×1080 frame).")
     p.add_argument("inputs", nargs="+", type=Path, metavar="INPUT", help="image files or folders")
-    p.add_argument("--enhancer", required=True, help="enhancer name, see `toolkit list enhancers`")
-    p.add_argument("--weights", type=Path, help="enhancer weights file")
+    p.add_argument("--enhancer", required=True,
+                   help="enhancer name, or name.tag for named weights (zerodce.synthdark_s350), see `toolkit list enhancers`")
+    p.add_argument("--weights", type=Path, help="enhancer weights file, instead of its tag's")
     p.add_argument("--backend", choices=["torch", "onnxruntime"], default="torch",
                    help="learned enhancers: who estimates the maps (default: %(default)s)")
     p.add_argument("--map-size", type=flags.map_size_arg, metavar="N",

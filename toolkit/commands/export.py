@@ -23,10 +23,11 @@ def add_arguments(sub) -> None:
                               "--dynamic-size")
     p.add_argument("--enhancer", required=True,
                    help="a learned enhancer: darklighter, zerodce, enlightengan (outputs 'enhanced' and 'latent', "
-                        "static size only) or a plug-in's (`toolkit list enhancers` marks them [export])")
+                        "static size only) or a plug-in's (`toolkit list enhancers` marks them [export]); "
+                        "name.tag for named weights (darklighter.synthdark_s350)")
     p.add_argument("--format", choices=["onnx"], default="onnx", help="model format (default: %(default)s)")
     p.add_argument("--out", type=Path, required=True, metavar="FILE", help="ONNX file to write")
-    p.add_argument("--weights", type=Path, help="enhancer weights (default: the enhancer's default weights)")
+    p.add_argument("--weights", type=Path, help="enhancer weights file (default: its tag's, see `toolkit list`)")
     p.add_argument("--size", type=flags.size_hw, default=(255, 255), metavar="HxW",
                    help="static input height and width (default: 255x255)")
     p.add_argument("--dynamic-size", action="store_true", help="symbolic batch, height and width")
@@ -38,8 +39,8 @@ def run(args) -> int:
     from enhancers.export import export_onnx, output_names
     from toolkit.core.registry import ENHANCERS, create_enhancer
 
-    if not getattr(ENHANCERS.get(args.enhancer).factory, "learned", False):
-        exportable = [e.name for e in ENHANCERS if getattr(e.factory, "learned", False)]
+    if "export" not in ENHANCERS.get(args.enhancer).marks:
+        exportable = [e.name for e in ENHANCERS if "export" in e.marks]
         raise ToolkitError(f"enhancer {args.enhancer} has no network to export (exportable: {', '.join(exportable)})")
     enhancer = create_enhancer(args.enhancer, **flags.weights_param("enhancer", args.enhancer, args.weights))
     path = export_onnx(enhancer, args.out, None if args.dynamic_size else args.size, args.opset)

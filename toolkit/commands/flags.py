@@ -96,7 +96,9 @@ def add_plugin_arguments(p: argparse.ArgumentParser) -> None:
                    help="roi mode: fade the enhanced window into the frame over F × its side at each inner "
                         "edge, 0-0.5 (default: %(default)s, a hard edge)")
     p.add_argument("--weights", type=Path, help="tracker weights: a file, or a folder for nanotrack (its two ONNX files)")
-    p.add_argument("--enhancer-weights", type=Path, help="enhancer weights file")
+    p.add_argument("--enhancer-weights", type=Path,
+                   help="enhancer weights file, instead of a tag's (darklighter.synthdark_s350; `toolkit list` "
+                        "shows the tags)")
     p.add_argument("--enhancer-backend", choices=["torch", "onnxruntime"], default="torch",
                    help="learned enhancers: who estimates the maps (default: %(default)s)")
     p.add_argument("--map-size", type=map_size_arg, metavar="N", help=MAP_SIZE_TRACKING_HELP)
@@ -134,15 +136,17 @@ def plugin_params(kind: str, name: str, pairs: list, given: dict) -> dict:
     parameter the plug-in does not take is a one-line error naming what it takes."""
     import inspect
 
-    from toolkit.core.registry import DATASETS, ENHANCERS, TRACKERS
+    from toolkit.core.registry import registry_of
 
+    registry = registry_of(kind)
     params = dict(given)
     for key, value in pairs:
         if key in params:
             raise ToolkitError(f"--{kind}-param {key} is given twice (or also by its own flag)")
+        if key in registry.tag_params(name):
+            raise ToolkitError(f"{kind} {name} already sets {key}: give the tag or --{kind}-param {key}, not both")
         params[key] = value
     if pairs:
-        registry = {"tracker": TRACKERS, "enhancer": ENHANCERS, "dataset": DATASETS}[kind]
         try:
             taken = inspect.signature(registry.get(name).factory).parameters
         except (TypeError, ValueError):
@@ -180,9 +184,11 @@ def ray_flags_given(args) -> list[str]:
 
 
 def add_run_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--tracker", type=csv_list, required=True, metavar="T[,T...]", help="tracker name(s), see `toolkit list`")
+    p.add_argument("--tracker", type=csv_list, required=True, metavar="T[,T...]",
+                   help="tracker name(s), or name.tag (nanotrack.opencv), see `toolkit list`")
     p.add_argument("--enhancer", type=csv_list, default=["identity"], metavar="E[,E...]",
-                   help="enhancer name(s) (default: identity)")
+                   help="enhancer name(s), or name.tag for named weights (darklighter.synthdark_s350; a bare "
+                        "name is its default tag) (default: identity)")
     add_dataset_arguments(p)
     p.add_argument("--results", type=Path, default=DEFAULT_RESULTS, help="result folder (default: %(default)s)")
     p.add_argument("--sequences", type=csv_list, metavar="a,b", help="only these sequences")
@@ -222,7 +228,26 @@ def weights_param(kind: str, name: str, path: Optional[Path]) -> dict:
         raise ToolkitError(f"{kind} weights not found", path)
     if not accepts(kind, name, "weights"):
         raise ToolkitError(f"{kind} {name} has no learned weights: --{'weights' if kind == 'tracker' else 'enhancer-weights'} does not apply")
+    from toolkit.core.registry import registry_of
+
+    if "weights" in registry_of(kind).tag_params(name):  # two choices of weights: which one was meant?
+        raise ToolkitError(f"{kind} {name} names its weights by its tag: give the tag or a weights file, not both")
     return {"weights": str(path)}
+
+
+def weights_file_or_tag(value: Optional[Path]) -> Optional[str]:
+    """A weights file given by its path or by an enhancer's tag (``--init darklighter.authors``): a
+    value that is no file here but a known ``name.tag`` stands for that tag's weights file."""
+    if value is None:
+        return None
+    from toolkit.core.registry import ENHANCERS, split_tag
+
+    text = str(value)
+    if not value.exists() and split_tag(text)[1] is not None and text in ENHANCERS:
+        weights = ENHANCERS.arguments(text).get("weights")  # a tag whose file is missing: a one-line error
+        if weights is not None:
+            return str(weights)
+    return text
 
 
 def enhancer_params(name: str, weights: Optional[Path], backend: Optional[str], flag: str) -> dict:

@@ -22,8 +22,9 @@ def add_arguments(sub) -> None:
                               "--init 300,200,50,50 --max-latency-ms 33 --show")
     p.add_argument("--video", required=True, metavar="PATH|CAMERA_INDEX",
                    help="a video file, a folder of images (sorted by name) or a camera index (live)")
-    p.add_argument("--tracker", required=True, help="tracker name, see `toolkit list`")
-    p.add_argument("--enhancer", default="identity", help="enhancer name (default: %(default)s)")
+    p.add_argument("--tracker", required=True, help="tracker name, or name.tag (nanotrack.opencv), see `toolkit list`")
+    p.add_argument("--enhancer", default="identity",
+                   help="enhancer name, or name.tag (darklighter.synthdark_s350) (default: %(default)s)")
     p.add_argument("--init", required=True, metavar="x,y,w,h", help="the target's box on the start frame")
     p.add_argument("--start", type=int, default=0, help="0-based index of the frame to initialise on (default: 0)")
     p.add_argument("--out", type=Path, help="output folder (default: runs/track/<video>_<tracker>_<enhancer>)")

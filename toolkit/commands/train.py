@@ -44,7 +44,9 @@ def add_arguments(sub) -> None:
                    help="darklighter: the authors' code weights (default) or the paper's assignment")
     p.add_argument("--device", default="auto", help="cpu, cuda, cuda:N (default: cuda if available)")
     p.add_argument("--seed", type=int, default=0, help="random seed (default: %(default)s)")
-    p.add_argument("--init", type=Path, metavar="PATH", help="start from these weights instead of the authors' init")
+    p.add_argument("--init", type=Path, metavar="PATH|TAG",
+                   help="start from these weights instead of the authors' init: a file, or a tag such as "
+                        "darklighter.authors (`toolkit list enhancers`)")
     p.add_argument("--checkpoint-every", type=int, default=10, metavar="N",
                    help="write the checkpoint every N steps (default: %(default)s)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -67,7 +69,7 @@ def run(args) -> int:
                          vgg_weights=str(args.vgg_weights) if args.vgg_weights else None,
                          loss_weights=args.loss_weights, device=args.device,
                          checkpoint_every=max(1, args.checkpoint_every),
-                         init=str(args.init) if args.init else None)
+                         init=flags.weights_file_or_tag(args.init))
     try:
         card = train(config, resume=args.resume, progress=not args.no_progress)
     except KeyboardInterrupt:

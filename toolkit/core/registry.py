@@ -2,10 +2,24 @@
 
 In the spirit of mmengine's ``Registry`` and timm's ``register_model``/``create_model``: a plug-in is
 a class (or factory function) decorated with ``@register_<kind>("name")``; ``create_<kind>("name",
-**kwargs)`` builds it. Built-in plug-ins live in the top-level packages ``trackers``, ``enhancers``
-and ``datasets``; third-party packages add theirs through the entry-point groups
-``toolkit.trackers``, ``toolkit.enhancers`` and ``toolkit.datasets``. Both are imported lazily, on
-the first lookup, so importing the toolkit stays cheap.
+**kwargs)`` builds it. Third-party packages add theirs through the entry-point groups
+``toolkit.trackers``, ``toolkit.enhancers`` and ``toolkit.datasets``; a broken one is skipped with a
+warning naming it.
+
+**Lazy built-ins.** The packages ``trackers``, ``enhancers`` and ``datasets`` do not import their
+plug-ins: their ``__init__`` *declares* each one (:meth:`Registry.declare`) with the module that
+holds it (``"enhancers.darklighter:DarkLighter"``) and what a lookup needs to know — its one-line
+description, its tags, what ``toolkit list`` marks, an availability check that only looks at files.
+The module (and torch with it) is imported on the first ``entry.factory`` or ``create``, and its
+``@register_*`` decorator then fills the declared entry. So ``toolkit list`` and name lookups never
+import torch.
+
+**Tags** (timm's ``resnet50.a1_in1k``): a plug-in may carry named variants, each a set of
+constructor parameters (:class:`Tag`): ``darklighter.synthdark_s350`` is DarkLighter with our weights,
+``nanotrack.opencv`` NanoTrack with OpenCV's preset. A bare name means the plug-in's default tag. A
+parameter given to ``create`` overrides the tag's (a file given on the command line, or the copy a
+Ray task received); a tag's file that does not exist is a one-line error naming it, never a silent
+fallback to other weights.
 """
 
 from __future__ import annotations
@@ -16,32 +30,199 @@ import inspect
 import sys
 from dataclasses import dataclass
 from importlib import metadata
-from typing import Any, Callable, Iterator
+from pathlib import Path
+from typing import Any, Callable, Iterator, Mapping, Optional
 
 from toolkit.core.errors import DuplicateNameError, ToolkitError, UnknownNameError
 
+#: parameters that name files or folders: a tag's are checked to exist before the plug-in is built
+FILE_PARAMETERS = ("weights", "onnx_model")
+#: separates a plug-in's name from its tag: ``darklighter.synthdark_s350``
+TAG_SEPARATOR = "."
+
 
 @dataclass(frozen=True)
+class Tag:
+    """One named variant of a plug-in, addressed as ``name.tag``: the constructor parameters it
+    stands for (``{"weights": path}``, ``{"preset": "opencv"}``) and one line about it."""
+
+    params: Mapping[str, Any]
+    about: str = ""
+
+    def files(self) -> dict[str, Path]:
+        """The parameters of this tag that name files, as paths."""
+        return {key: Path(value) for key, value in self.params.items()
+                if key in FILE_PARAMETERS and value is not None}
+
+    def missing(self) -> list[Path]:
+        return [path for path in self.files().values() if not path.exists()]
+
+    def arguments(self) -> dict[str, Any]:
+        """The parameters as the factory receives them (files as strings, as the command line gives them)."""
+        return {key: str(value) if key in FILE_PARAMETERS and value is not None else value
+                for key, value in self.params.items()}
+
+
+def split_tag(name: str) -> tuple[str, Optional[str]]:
+    """``("darklighter", "synthdark_s350")`` from ``"darklighter.synthdark_s350"``; ``(name, None)``
+    for a bare name."""
+    base, separator, tag = name.partition(TAG_SEPARATOR)
+    return (base, tag) if separator else (name, None)
+
+
 class Entry:
-    name: str
-    factory: Callable[..., Any]
-    source: str  # "builtin", "user" or "entry point <dist>"
+    """One plug-in: its name, where it comes from, its tags, and its factory, imported on first use.
+
+    A built-in entry is declared before its module is imported, so its description, tags, marks,
+    shown parameter defaults and availability are known without importing it; an entry registered by
+    ``@register_*`` (a user's or an entry point's plug-in) reads them from the factory itself.
+    """
+
+    def __init__(self, name: str, factory: Optional[Callable[..., Any]] = None, source: str = "builtin", *,
+                 target: Optional[str] = None, description: Optional[str] = None,
+                 tags: Optional[Mapping[str, Tag | Mapping[str, Any]]] = None, default_tag: Optional[str] = None,
+                 availability: Optional[Callable[[], tuple[bool, str]] | str] = None,
+                 marks: Optional[tuple[str, ...]] = None, defaults: Optional[Mapping[str, Any]] = None,
+                 kind: str = "plug-in"):
+        if factory is None and target is None:
+            raise ToolkitError(f"{kind} {name!r}: give its factory or the module:attribute that holds it")
+        self.name, self.source, self.kind = name, source, kind
+        self.target = target  # "module:attribute" of a declared plug-in, imported on first use
+        self._factory = factory
+        self._description = description
+        self.tags: dict[str, Tag] = {tag: value if isinstance(value, Tag) else Tag(dict(value))
+                                     for tag, value in (tags or {}).items()}
+        for tag in self.tags:
+            _check_name(tag, f"{kind} {name!r} tag")
+        if default_tag is not None and default_tag not in self.tags:
+            raise ToolkitError(f"{kind} {name!r}: default tag {default_tag!r} is not one of its tags "
+                               f"({', '.join(self.tags) or 'none'})")
+        self.default_tag = default_tag if default_tag is not None else next(iter(self.tags), None)
+        self._availability = availability
+        self._marks = marks
+        self._defaults = dict(defaults) if defaults is not None else None
+
+    def __repr__(self) -> str:
+        return f"Entry({self.name!r}, {self.qualname}, {self.source!r})"
+
+    # -- the factory, imported on first use ----------------------------------------------------------------
+    @property
+    def loaded(self) -> bool:
+        return self._factory is not None
 
     @property
+    def factory(self) -> Callable[..., Any]:
+        if self._factory is None:
+            found = _attribute(self.target)  # importing its module runs @register_*, which fills this entry
+            if self._factory is None:
+                self._factory = found
+                _set_registered_name(found, self.name)
+        return self._factory
+
+    @property
+    def qualname(self) -> str:
+        return _qualname(self._factory) if self._factory is not None else self.target.replace(":", ".")
+
+    # -- what a lookup shows, without importing a declared plug-in ----------------------------------------
+    @property
     def description(self) -> str:
+        if self._description is not None:
+            return self._description
         doc = inspect.getdoc(self.factory) or ""
         return doc.strip().splitlines()[0] if doc.strip() else ""
 
+    @property
+    def marks(self) -> tuple[str, ...]:
+        """What commands can do with the plug-in besides running it: ``trainable`` (it names a training
+        recipe, ``toolkit train``) and ``export`` (a network, ``toolkit export``)."""
+        if self._marks is not None:
+            return tuple(self._marks)
+        factory = self.factory
+        return tuple(mark for mark, has in (("trainable", getattr(factory, "training_recipe", None)),
+                                            ("export", getattr(factory, "learned", False))) if has)
+
+    def parameter_default(self, parameter: str) -> Any:
+        """The default of the factory's keyword ``parameter``, ``inspect.Parameter.empty`` when it has
+        none or no such parameter (a declared plug-in: as declared)."""
+        if self._defaults is not None:
+            return self._defaults.get(parameter, inspect.Parameter.empty)
+        try:
+            found = inspect.signature(self.factory).parameters.get(parameter)
+        except (TypeError, ValueError):
+            return inspect.Parameter.empty
+        return inspect.Parameter.empty if found is None else found.default
+
     def availability(self) -> tuple[bool, str]:
-        """Whether the plug-in can run here (e.g. its weights are found), and why not."""
-        check = getattr(self.factory, "availability", None)
-        if check is None:
-            return True, ""
-        return check()
+        """Whether the plug-in can run here, and why not: its declared check, else whether its default
+        tag's files exist, else its factory's ``availability()`` (a user's or an entry point's plug-in)."""
+        if isinstance(self._availability, str):
+            return _attribute(self._availability)()
+        if self._availability is not None:
+            return self._availability()
+        if self.default_tag is not None:
+            missing = self.tags[self.default_tag].missing()
+            if missing:
+                return False, f"no weights ({self.name}.{self.default_tag}: its file is missing)"
+        if self._factory is None:
+            return True, ""  # a declared plug-in without a check needs nothing but its code
+        check = getattr(self._factory, "availability", None)
+        return (True, "") if check is None else check()
+
+    # -- tags ---------------------------------------------------------------------------------------------
+    def tag(self, tag: str) -> Tag:
+        try:
+            return self.tags[tag]
+        except KeyError:
+            if not self.tags:
+                raise UnknownNameError(f"{self.kind} {self.name} has no tag {tag!r}: it has no tags") from None
+            known = ", ".join(f"{self.name}.{t}" for t in self.tags)
+            raise UnknownNameError(f"{self.kind} {self.name} has no tag {tag!r} (its tags: {known})") from None
+
+    def arguments(self, tag: Optional[str], given: Mapping[str, Any]) -> dict[str, Any]:
+        """The factory's keyword arguments for ``name.tag`` (``tag`` None: the default tag): the tag's
+        parameters under ``given``. A file of the tag that is used and missing is a one-line error."""
+        chosen = tag if tag is not None else self.default_tag
+        if chosen is None:
+            return dict(given)
+        variant = self.tag(chosen)
+        for key, path in variant.files().items():
+            if key not in given and not path.exists():
+                about = f" ({variant.about})" if variant.about else ""
+                others = [f"{self.name}.{t}" for t in self.tags if t != chosen]
+                instead = f"; or choose another tag: {', '.join(others)}" if others else ""
+                raise ToolkitError(f"{self.kind} {self.name}.{chosen}: {key} file not found{about}; pass a "
+                                   f"{key} file instead{instead}", path)
+        return {**variant.arguments(), **given}
+
+
+def _attribute(path: str) -> Any:
+    """The object at ``"module:attribute.attribute"``, its module imported."""
+    module_name, _, attributes = path.partition(":")
+    obj: Any = importlib.import_module(module_name)
+    for attribute in attributes.split("."):
+        obj = getattr(obj, attribute)
+    return obj
+
+
+def _check_name(name: str, what: str) -> None:
+    if not isinstance(name, str) or not name or name != name.strip().lower():
+        raise ToolkitError(f"{what} must be a non-empty lower-case string, got {name!r}")
+    if any(c in name for c in '/\\\0') or name.strip(".") == "" or not name.isprintable():
+        raise ToolkitError(f"{what} {name!r} cannot be a file name (run folders are named after it)")
+    if TAG_SEPARATOR in name:
+        raise ToolkitError(f"{what} {name!r} cannot hold {TAG_SEPARATOR!r}: it separates a name from its tag "
+                           f"(darklighter.synthdark_s350)")
+
+
+def _set_registered_name(obj: Any, name: str) -> None:
+    try:
+        obj.registered_name = name
+    except (AttributeError, TypeError):
+        pass
 
 
 class Registry:
-    """A name → factory table for one kind of plug-in."""
+    """A name → plug-in table for one kind of plug-in (tracker, enhancer, dataset)."""
 
     def __init__(self, kind: str, builtin_package: str | None = None, entry_point_group: str | None = None):
         self.kind = kind
@@ -53,29 +234,45 @@ class Registry:
         self._loading_source: str | None = None  # the entry point being imported, for its registrations
 
     # -- registration ---------------------------------------------------------------------------
-    def register(self, name: str, factory: Callable[..., Any] | None = None, *, source: str | None = None):
-        """Register ``factory`` under ``name``; usable as ``@registry.register("name")``."""
-        if not isinstance(name, str) or not name or name != name.strip().lower():
-            raise ToolkitError(f"{self.kind} name must be a non-empty lower-case string, got {name!r}")
-        if any(c in name for c in '/\\\0') or name.strip(".") == "" or not name.isprintable():
-            raise ToolkitError(f"{self.kind} name {name!r} cannot be a file name (run folders are named after it)")
+    def register(self, name: str, factory: Callable[..., Any] | None = None, *, source: str | None = None,
+                 tags: Optional[Mapping[str, Tag | Mapping[str, Any]]] = None, default_tag: Optional[str] = None):
+        """Register ``factory`` under ``name``; usable as ``@registry.register("name")``. ``tags``:
+        its named variants (``name.tag``), ``default_tag`` the one a bare name means (default: the first)."""
+        _check_name(name, f"{self.kind} name")
 
         def decorator(obj: Callable[..., Any]) -> Callable[..., Any]:
             where = source or self._loading_source or ("builtin" if self._is_builtin(obj) else "user")
             taken = self._entries.get(name)
-            if taken is not None and taken.factory is not obj:
+            if taken is not None and taken._factory is None and taken.target == _target(obj):
+                taken._factory = obj  # the module of a declared plug-in is being imported: fill its entry
+            elif taken is not None and taken._factory is not obj:
                 raise DuplicateNameError(
-                    f"{self.kind} name {name!r} is registered twice: by {_qualname(taken.factory)} "
+                    f"{self.kind} name {name!r} is registered twice: by {taken.qualname} "
                     f"({taken.source}) and by {_qualname(obj)} ({where}); rename one of them"
                 )
-            self._entries[name] = Entry(name, obj, where)
-            try:
-                obj.registered_name = name
-            except (AttributeError, TypeError):
-                pass
+            else:
+                self._entries[name] = Entry(name, obj, where, tags=tags, default_tag=default_tag, kind=self.kind)
+            _set_registered_name(obj, name)
             return obj
 
         return decorator if factory is None else decorator(factory)
+
+    def declare(self, name: str, target: str, description: str, *,
+                tags: Optional[Mapping[str, Tag | Mapping[str, Any]]] = None, default_tag: Optional[str] = None,
+                availability: Optional[Callable[[], tuple[bool, str]] | str] = None, marks: tuple[str, ...] = (),
+                defaults: Optional[Mapping[str, Any]] = None) -> None:
+        """Declare a built-in plug-in without importing it: ``target`` is ``"module:attribute"``,
+        imported on first use; the rest is what a lookup shows (``toolkit list``): the one-line
+        ``description``, its ``tags``, ``marks`` (``trainable``, ``export``), the parameter
+        ``defaults`` it shows, and an ``availability`` check that only looks at files (a function, or
+        the ``"module:attribute"`` of one in a module that imports no torch)."""
+        _check_name(name, f"{self.kind} name")
+        if name in self._entries:
+            raise DuplicateNameError(f"{self.kind} name {name!r} is declared twice: {self._entries[name].qualname} "
+                                     f"and {target.replace(':', '.')}")
+        self._entries[name] = Entry(name, None, "builtin", target=target, description=description, tags=tags,
+                                    default_tag=default_tag, availability=availability, marks=tuple(marks),
+                                    defaults=defaults or {}, kind=self.kind)
 
     def unregister(self, name: str) -> None:
         self._entries.pop(name, None)
@@ -88,7 +285,8 @@ class Registry:
 
     # -- discovery ------------------------------------------------------------------------------
     def discover(self) -> None:
-        """Import the built-in package and every entry point of this registry's group (once)."""
+        """Import the built-in package (its declarations, not its plug-ins) and every entry point of
+        this registry's group (once)."""
         if self._discovered or self._discovering:
             return
         self._discovering = True
@@ -118,33 +316,65 @@ class Registry:
             self._loading_source = None
         if inspect.ismodule(obj):
             return  # importing the module ran its @register_* decorators
-        if not any(e.factory is obj for e in self._entries.values()):
+        if not any(e._factory is obj for e in self._entries.values()):  # never imports a declared plug-in
             self.register(ep.name, obj, source=f"entry point {dist}")
 
     # -- lookup -----------------------------------------------------------------------------------
-    def get(self, name: str) -> Entry:
+    def resolve(self, name: str) -> tuple[Entry, Optional[str]]:
+        """The entry of ``name`` or ``name.tag``, and the tag (None for a bare name); an unknown name
+        or tag is a one-line error listing the known ones."""
         self.discover()
-        try:
-            return self._entries[name]
-        except KeyError:
-            pass
-        close = difflib.get_close_matches(name, list(self._entries), n=3, cutoff=0.5)
-        hint = f"; did you mean {', '.join(repr(c) for c in close)}?" if close else ""
-        known = ", ".join(sorted(self._entries)) or "none"
-        raise UnknownNameError(f"unknown {self.kind} {name!r}{hint} (registered: {known})") from None
+        base, tag = split_tag(name) if isinstance(name, str) else (name, None)
+        entry = self._entries.get(base)
+        if entry is None:
+            close = difflib.get_close_matches(str(base), list(self._entries), n=3, cutoff=0.5)
+            hint = f"; did you mean {', '.join(repr(c) for c in close)}?" if close else ""
+            known = ", ".join(sorted(self._entries)) or "none"
+            raise UnknownNameError(f"unknown {self.kind} {name!r}{hint} (registered: {known})")
+        if tag is not None:
+            entry.tag(tag)  # an unknown tag: one line listing the known ones
+        return entry, tag
+
+    def get(self, name: str) -> Entry:
+        """The entry of ``name`` (or of ``name.tag``, whose tag must exist)."""
+        return self.resolve(name)[0]
+
+    def arguments(self, name: str, **kwargs: Any) -> dict[str, Any]:
+        """The keyword arguments ``create(name, **kwargs)`` passes: ``name``'s tag (or default tag)
+        parameters, under ``kwargs``."""
+        entry, tag = self.resolve(name)
+        return entry.arguments(tag, kwargs)
+
+    def tag_params(self, name: str) -> dict[str, Any]:
+        """The parameters the tag written in ``name`` sets ({} for a bare name): a flag that sets one
+        of them too is a contradiction the command line refuses."""
+        entry, tag = self.resolve(name)
+        return {} if tag is None else dict(entry.tag(tag).params)
+
+    def default_file(self, name: str, parameter: str = "weights") -> Optional[str]:
+        """The file ``parameter`` of ``name``'s default tag, if the plug-in has one and it exists here."""
+        entry = self.get(name)
+        if entry.default_tag is None:
+            return None
+        path = entry.tags[entry.default_tag].files().get(parameter)
+        return str(path) if path is not None and path.exists() else None
 
     def create(self, name: str, **kwargs: Any) -> Any:
-        """Build the plug-in ``name`` with keyword parameters; a bad keyword is a one-line error."""
-        factory = self.get(name).factory
+        """Build the plug-in ``name`` (or ``name.tag``) with keyword parameters; a bad keyword is a
+        one-line error."""
+        entry, tag = self.resolve(name)
+        arguments = entry.arguments(tag, kwargs)
+        factory = entry.factory
         try:
-            inspect.signature(factory).bind(**kwargs)
+            inspect.signature(factory).bind(**arguments)
         except TypeError as exc:
             raise ToolkitError(f"{self.kind} {name!r} does not accept these parameters: {exc}") from None
         except ValueError:  # builtins without a signature: let the call decide
             pass
-        return factory(**kwargs)
+        return factory(**arguments)
 
     def names(self, pattern: str | None = None) -> list[str]:
+        """The registered names (without tags), sorted, optionally only those matching a glob."""
         self.discover()
         import fnmatch
 
@@ -153,7 +383,9 @@ class Registry:
 
     def __contains__(self, name: str) -> bool:
         self.discover()
-        return name in self._entries
+        base, tag = split_tag(name) if isinstance(name, str) else (name, None)
+        entry = self._entries.get(base)
+        return entry is not None and (tag is None or tag in entry.tags)
 
     def __iter__(self) -> Iterator[Entry]:
         self.discover()
@@ -168,6 +400,10 @@ class Registry:
         return f"Registry({self.kind}, {len(self)} entries)\n{rows}"
 
 
+def _target(obj: Any) -> str:
+    return f"{getattr(obj, '__module__', '?')}:{getattr(obj, '__qualname__', '?')}"
+
+
 def _qualname(obj: Any) -> str:
     return f"{getattr(obj, '__module__', '?')}.{getattr(obj, '__qualname__', repr(obj))}"
 
@@ -177,16 +413,18 @@ ENHANCERS = Registry("enhancer", builtin_package="enhancers", entry_point_group=
 DATASETS = Registry("dataset", builtin_package="datasets", entry_point_group="toolkit.datasets")
 
 
-def register_tracker(name: str):
-    return TRACKERS.register(name)
+def register_tracker(name: str, **declared: Any):
+    """``@register_tracker("name")``, optionally with ``tags={...}`` and ``default_tag=``."""
+    return TRACKERS.register(name, **declared)
 
 
-def register_enhancer(name: str):
-    return ENHANCERS.register(name)
+def register_enhancer(name: str, **declared: Any):
+    """``@register_enhancer("name")``, optionally with ``tags={...}`` and ``default_tag=``."""
+    return ENHANCERS.register(name, **declared)
 
 
-def register_dataset(name: str):
-    return DATASETS.register(name)
+def register_dataset(name: str, **declared: Any):
+    return DATASETS.register(name, **declared)
 
 
 def create_tracker(name: str, **kwargs: Any):
@@ -201,12 +439,16 @@ def create_dataset(name: str, **kwargs: Any):
     return DATASETS.create(name, **kwargs)
 
 
+def registry_of(kind: str) -> Registry:
+    """The registry of ``kind``: "tracker", "enhancer" or "dataset"."""
+    return {"tracker": TRACKERS, "enhancer": ENHANCERS, "dataset": DATASETS}[kind]
+
+
 def accepts_parameter(kind: str, name: str, param: str, unreadable: bool) -> bool:
     """Whether plug-in ``name`` of ``kind`` ("tracker", "enhancer" or "dataset") takes keyword
     ``param``; ``unreadable`` when its factory's signature cannot be read (a builtin): the caller
     says whether to pass the parameter and let the factory decide, or to leave it out."""
-    registry = {"tracker": TRACKERS, "enhancer": ENHANCERS, "dataset": DATASETS}[kind]
     try:
-        return param in inspect.signature(registry.get(name).factory).parameters
+        return param in inspect.signature(registry_of(kind).get(name).factory).parameters
     except (TypeError, ValueError):
         return unreadable

@@ -1,18 +1,26 @@
-"""Reading and checking weights files, for every learned plug-in: ``torch.load`` with
-``weights_only=True`` (no pickled code ever runs), one-line errors that never quote the file,
-refusal of non-float or non-finite tensors, strict loading into a module, and the resolution of a
-plug-in's default weights from its environment variable and candidate files."""
+"""Finding and reading weights files, for every learned plug-in.
+
+Finding (:func:`find_weights`) needs no torch, so that looking plug-ins up (``toolkit list``, whether
+a default weights file is there) stays cheap; a plug-in's named weights are its tags, declared in
+its registry entry (:class:`toolkit.core.registry.Tag`). Reading imports torch when called:
+``torch.load`` with ``weights_only=True`` (no pickled code ever runs), one-line errors that never
+quote the file, refusal of non-float or non-finite tensors, and strict loading into a module.
+"""
 
 from __future__ import annotations
 
 import os
 from pathlib import Path
-from typing import Optional
-
-import torch
-from torch import nn
+from typing import TYPE_CHECKING, Optional, Sequence
 
 from toolkit.core.errors import ToolkitError
+
+if TYPE_CHECKING:
+    from torch import nn
+
+#: a file or folder of tracker weights that are not distributed with the toolkit (SiamAPN, SiamRPN++,
+#: DiMP's model zoo, NanoTrack's ONNX pair), used when ``--weights`` is not given
+WEIGHTS_ENV = "TOOLKIT_WEIGHTS"
 
 DENORMAL_FLUSH = 1e-30  # the released checkpoints hold ~20 K denormal weights (dead filters)
 
@@ -20,6 +28,8 @@ DENORMAL_FLUSH = 1e-30  # the released checkpoints hold ~20 K denormal weights (
 def read_tensors(path: str | os.PathLike, what: str = "a torch weights file") -> dict:
     """The checked state dict in ``path`` (bare or ``{'state_dict': ...}``), keys as saved; ``what``
     names the expected file in the one-line errors."""
+    import torch
+
     try:
         data = torch.load(path, map_location="cpu", weights_only=True)
     except FileNotFoundError:
@@ -54,6 +64,8 @@ def load_failure(exc: Exception, what: str) -> str:
 def check_weight_values(state: dict, path: str | os.PathLike) -> None:
     """Refuse integer, bool or complex tensors and NaN/inf values: loaded, they give black images or
     NaN boxes without a word. Integer buffers such as BatchNorm's ``num_batches_tracked`` are allowed."""
+    import torch
+
     for key, value in state.items():
         if key.endswith("num_batches_tracked"):
             continue
@@ -71,6 +83,8 @@ def load_weights(model: nn.Module, path: str | os.PathLike, flush_denormals: boo
     Flushing |w| < 1e-30 leaves the authors' golden outputs bit-identical and makes the CPU forward
     ~20–50× faster: denormal arithmetic is microcoded on x86 (``../shared/reference/README.md`` B.2).
     """
+    import torch
+
     state = read_state_dict(path)
     own = model.state_dict()
     missing = sorted(set(own) - set(state))
@@ -98,16 +112,32 @@ def load_weights(model: nn.Module, path: str | os.PathLike, flush_denormals: boo
 
 
 
-def find_weights(env_var: str, *candidates: Path) -> Optional[str]:
-    """``$env_var``, else the first of ``candidates`` that exists (our committed weights, then the
-    authors' checkpoint in ../shared). A variable naming no file is an error: falling back silently
-    would run other weights than the user chose."""
-    if os.environ.get(env_var):
-        chosen = Path(os.environ[env_var]).expanduser()
-        if not chosen.is_file():
-            raise ToolkitError(f"${env_var} names no weights file", chosen)
-        return str(chosen)
-    for path in candidates:
-        if path.is_file():
-            return str(path)
+def find_weights(given: str | os.PathLike | None = None, names: Sequence[str] = (),
+                 defaults: Sequence[Path] = ()) -> Optional[str]:
+    """The weights a plug-in loads: ``given`` (its ``weights`` parameter, ``--weights``), else
+    ``$TOOLKIT_WEIGHTS``, else the first of ``defaults`` that exists; None when there is none (the
+    plug-in then says where its authors publish them).
+
+    A file is taken as it is: one that is missing is reported when it is read, by its name, never
+    replaced by another. With ``names`` (a model zoo's file names) a folder stands for the first of
+    them inside it, so one folder holding dimp50.pth and prdimp50.pth.tar serves both trackers; a
+    chosen folder holding none stands for its first name, so the error names the file expected.
+    Without ``names`` a folder is taken as it is (NanoTrack's weights are a folder of two files).
+    """
+    chosen = str(given) if given else (os.environ.get(WEIGHTS_ENV) or None)
+    if chosen is not None:
+        return str(_in_folder(Path(chosen), names, fallback=True)) if names else chosen
+    for default in defaults:
+        found = _in_folder(Path(default), names, fallback=False) if names else Path(default)
+        if found is not None and found.exists():
+            return str(found)
     return None
+
+
+def _in_folder(path: Path, names: Sequence[str], fallback: bool) -> Optional[Path]:
+    if not path.is_dir():
+        return path
+    for name in names:
+        if (path / name).is_file():
+            return path / name
+    return path / names[0] if fallback else None

@@ -114,17 +114,22 @@ class Convention:
                 "norm_precision_curve": [float(v) for v in norm_mean]}
 
 
-CONVENTIONS = {
-    "pysot": Convention("pysot", kernels.PYSOT, np.arange(0, 1.05, 0.05), False, False, False),
-    "pytracking": Convention("pytracking", kernels.PYTRACKING, _torch_overlap_thresholds(), True, False, True),
-    "pytracking_wh": Convention("pytracking_wh", kernels.PYTRACKING_WH, _torch_overlap_thresholds(), True, False,
-                                True),
-    "got10k": Convention("got10k", kernels.GOT10K, np.linspace(0, 1, 21), True, True, False),
+# built on first use: the pytracking thresholds import torch, which scoring with pysot's never needs
+_BUILDERS = {
+    "pysot": lambda: Convention("pysot", kernels.PYSOT, np.arange(0, 1.05, 0.05), False, False, False),
+    "pytracking": lambda: Convention("pytracking", kernels.PYTRACKING, _torch_overlap_thresholds(), True, False,
+                                     True),
+    "pytracking_wh": lambda: Convention("pytracking_wh", kernels.PYTRACKING_WH, _torch_overlap_thresholds(), True,
+                                        False, True),
+    "got10k": lambda: Convention("got10k", kernels.GOT10K, np.linspace(0, 1, 21), True, True, False),
 }
+CONVENTION_NAMES = tuple(_BUILDERS)
+_BUILT: dict[str, Convention] = {}
 
 
 def get_convention(name: str) -> Convention:
-    try:
-        return CONVENTIONS[name]
-    except KeyError:
-        raise ToolkitError(f"unknown convention {name!r} (choose from {', '.join(CONVENTIONS)})") from None
+    if name not in _BUILDERS:
+        raise ToolkitError(f"unknown convention {name!r} (choose from {', '.join(CONVENTION_NAMES)})")
+    if name not in _BUILT:
+        _BUILT[name] = _BUILDERS[name]()
+    return _BUILT[name]

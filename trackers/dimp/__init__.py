@@ -28,9 +28,9 @@ def _build(variant: str, weights, device, seed, fast_backbone, overrides):
 def _availability(name: str):
     from pathlib import Path
 
-    from trackers.dimp.weights import MODEL_ZOO, find_weights
+    from trackers.dimp.weights import MODEL_ZOO, find_checkpoint
 
-    found = find_weights(None, name)
+    found = find_checkpoint(None, name)
     return (True, "") if found and Path(found).is_file() else (False, f"no weights (--weights FILE); {MODEL_ZOO}")
 
 

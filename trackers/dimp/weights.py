@@ -8,14 +8,12 @@ packages, whose state is dropped — so the tensors of a released ``dimp50.pth``
 
 from __future__ import annotations
 
-import os
 import re
 from pathlib import Path
 from typing import Optional
 
 from toolkit.core.errors import ToolkitError
-
-WEIGHTS_ENV = "TOOLKIT_WEIGHTS"
+from toolkit.core.weights import WEIGHTS_ENV, find_weights
 MODEL_ZOO = ("pytracking publishes dimp50.pth and prdimp50.pth in its model zoo: "
              "https://github.com/visionml/pytracking/blob/master/MODEL_ZOO.md")
 _GLOBAL = re.compile(r"GLOBAL ((?:ltr|pytracking)\.[\w.]+)")
@@ -36,21 +34,14 @@ class _Placeholder:
 ZOO_NAMES = {"dimp50": ("dimp50.pth", "dimp50.pth.tar"), "prdimp50": ("prdimp50.pth.tar", "prdimp50.pth")}
 
 
-def find_weights(weights: Optional[str], tracker: str = "dimp50") -> Optional[str]:
-    """The checkpoint to use: ``weights`` (``--weights``), else ``$TOOLKIT_WEIGHTS``, else the cache's
-    ``weights/`` folder; a folder stands for the model zoo's file name in it, so one folder holding
-    dimp50.pth and prdimp50.pth.tar serves ``--tracker dimp50,prdimp50``. None when nothing is given."""
+def find_checkpoint(weights: Optional[str], tracker: str = "dimp50") -> Optional[str]:
+    """The checkpoint to use (:func:`toolkit.core.weights.find_weights`): ``weights`` (``--weights``),
+    else ``$TOOLKIT_WEIGHTS``, else the cache's ``weights/`` folder; a folder stands for the model
+    zoo's file name in it, so one folder holding dimp50.pth and prdimp50.pth.tar serves ``--tracker
+    dimp50,prdimp50``. None when nothing is given or found."""
     from toolkit.core.cache import cache_dir
 
-    given = str(weights) if weights else (os.environ.get(WEIGHTS_ENV) or None)
-    if given is not None and not Path(given).is_dir():
-        return given
-    folders = [Path(given)] if given is not None else [cache_dir("weights")]
-    for folder in folders:
-        for name in ZOO_NAMES[tracker]:
-            if (folder / name).is_file():
-                return str(folder / name)
-    return str(folders[0] / ZOO_NAMES[tracker][0]) if given is not None else None
+    return find_weights(weights, ZOO_NAMES[tracker], defaults=[cache_dir("weights")])
 
 
 def _torch_load(path: Path):
@@ -79,7 +70,7 @@ def load_checkpoint(net, tracker: str, weights: Optional[str]) -> str:
     """Load ``weights`` (or $TOOLKIT_WEIGHTS) into ``net`` strictly, any float dtype → float32; returns the path."""
     import torch
 
-    path = find_weights(weights, tracker)
+    path = find_checkpoint(weights, tracker)
     if path is None:
         raise ToolkitError(f"{tracker} needs the authors' weights: {MODEL_ZOO}; pass --weights FILE, or set "
                            f"{WEIGHTS_ENV} to the file or to a folder holding {ZOO_NAMES[tracker][0]}")
