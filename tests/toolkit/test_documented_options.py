@@ -21,6 +21,7 @@ import pytest
 import tests.conftest as conftest
 from tests.conftest import REPO, require_module, shared_path
 from tests.toolkit.evaluation.helpers import BASE, OURS, REF, fake_report, make_root, write_run
+from tests.toolkit.helpers import tiny_root
 from toolkit.cli import build_parser, main
 from toolkit.core.errors import ToolkitError
 from toolkit.core.io import read_boxes
@@ -34,15 +35,7 @@ AUTHORS_WEIGHTS = {"darklighter": ("darklighter", "official_Epoch193.pth"),
 
 @pytest.fixture(scope="module")
 def tiny(tmp_path_factory) -> Path:
-    """A uavdark135-layout root of one sequence: the first 3 frames of ``rendered``'s render01."""
-    source = create_dataset("rendered")["render01"]
-    root = tmp_path_factory.mktemp("tiny")
-    (root / "data_seq" / "seq1").mkdir(parents=True)
-    (root / "anno").mkdir()
-    for i, path in enumerate(source.frame_paths[:3]):
-        shutil.copy(path, root / "data_seq" / "seq1" / f"{i + 1:04d}.jpg")
-    np.savetxt(root / "anno" / "seq1.txt", source.ground_truth[:3], delimiter=",", fmt="%.6g")
-    return root
+    return tiny_root(tmp_path_factory.mktemp("tiny"))
 
 
 @pytest.fixture(scope="module")

@@ -15,6 +15,7 @@ import json
 import pytest
 
 from tests.conftest import REPO, shared_path
+from tests.toolkit.helpers import tiny_root
 from toolkit.cli import main
 from toolkit.core.errors import DuplicateNameError, ToolkitError, UnknownNameError
 from toolkit.core.registry import (DATASETS, ENHANCERS, TRACKERS, Entry, Registry, Tag, create_enhancer,
@@ -84,21 +85,6 @@ def test_run_folders_are_named_after_the_tags(tmp_path, capsys):
     report = json.loads((runs / "report.json").read_text())
     assert report["runs"]["kcf_zerodce.synthdark_s350"]["enhancer"] == "zerodce.synthdark_s350"
     capsys.readouterr()
-
-
-def tiny_root(root):
-    """A uavdark135-layout root of one sequence: the first 3 frames of ``rendered``'s render01."""
-    import shutil
-
-    import numpy as np
-
-    source = DATASETS.create("rendered")["render01"]
-    (root / "data_seq" / "seq1").mkdir(parents=True)
-    (root / "anno").mkdir()
-    for i, path in enumerate(source.frame_paths[:3]):
-        shutil.copy(path, root / "data_seq" / "seq1" / f"{i + 1:04d}.jpg")
-    np.savetxt(root / "anno" / "seq1.txt", source.ground_truth[:3], delimiter=",", fmt="%.6g")
-    return root
 
 
 def _list_lines(capsys) -> list[str]:
