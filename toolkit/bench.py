@@ -322,8 +322,7 @@ def bench_lime(repeat: int = 5) -> int:
     import cv2
     import numba
 
-    from enhancers.lime import LIME
-    from enhancers.lime import solver as lime_solver
+    from enhancers.lime import LIME, measure
 
     shared = SHARED_DATA
     lime_dir, night_dir = shared / "lime_lowlight", shared / "uavdark135_person11"
@@ -334,24 +333,16 @@ def bench_lime(repeat: int = 5) -> int:
     night = cv2.imread(str(night_dir / "00001.jpg"))
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
     threads = numba.get_num_threads()
-    print(f"lime: alpha 0.15, strategy III (sigma 2), eps 1e-3; best of {repeat} (multigrid: {2 * repeat}); "
+    print(f"lime: alpha {measure.ALPHA:g}, strategy III (sigma 2), eps 1e-3; best of {repeat} (multigrid: {2 * repeat}); "
           f"load average {load:.2f} on {os.cpu_count()} CPUs; numba {threads} thread(s), "
           f"{numba.threading_layer() if _numba_layer_started() else 'threading layer not started yet'}")
-    alpha, worst = 0.15, 0.0
-
-    def system(bgr):
-        t_hat = bgr.max(axis=2).astype(np.float64) / 255.0
-        return (t_hat,) + lime_solver.smoothness_weights(t_hat)
-
-    def refine(solve, t_hat):
-        return lambda: solve(t_hat, *lime_solver.smoothness_weights(t_hat), alpha)
-
-    t_hat, a_h, a_v = system(cv2.resize(day, (255, 255), interpolation=cv2.INTER_AREA))
-    lime_solver.solve_multigrid(t_hat, a_h, a_v, alpha)  # compile / load the cached kernels
-    t_loop_asm = _time(lambda: lime_solver.assemble_matrix_loop(a_h, a_v, alpha), repeat=max(1, repeat // 2))
-    t_loop = _time(refine(lime_solver.solve_direct_loop, t_hat), repeat=max(1, repeat // 2))
-    t_vec_asm = _time(lambda: lime_solver.assemble_matrix(a_h, a_v, alpha), repeat)
-    t_direct = _time(refine(lime_solver.solve_direct, t_hat), repeat=max(1, repeat // 2))
+    worst = 0.0
+    problem = measure.Problem.from_bgr(cv2.resize(day, (255, 255), interpolation=cv2.INTER_AREA))
+    measure.timed_refinement(problem, "multigrid")()  # compile / load the cached kernels
+    t_loop_asm = _time(measure.timed_assembly(problem, "loop port"), repeat=max(1, repeat // 2))
+    t_loop = _time(measure.timed_refinement(problem, "loop port"), repeat=max(1, repeat // 2))
+    t_vec_asm = _time(measure.timed_assembly(problem, "vectorised"), repeat)
+    t_direct = _time(measure.timed_refinement(problem, "reference"), repeat=max(1, repeat // 2))
     print("  255×255 (LIME image 1), weights + assembly + solve:")
     print(f"    Python-loop assembly (public port) + spsolve: {t_loop * 1000:8.1f} ms "
           f"(assembly alone {t_loop_asm * 1000:.1f} ms)")
@@ -363,13 +354,10 @@ def bench_lime(repeat: int = 5) -> int:
                        ("255×255", cv2.resize(day, (255, 255), interpolation=cv2.INTER_AREA)),
                        ("287×287", cv2.resize(day, (287, 287), interpolation=cv2.INTER_AREA)),
                        ("960×540 night", cv2.resize(night, (960, 540), interpolation=cv2.INTER_AREA))):
-        t_hat, a_h, a_v = system(bgr)
-        info: dict = {}
-        fast = lime_solver.solve_multigrid(t_hat, a_h, a_v, alpha, info=info)
-        ref = lime_solver.solve_direct(t_hat, a_h, a_v, alpha)
-        err = float(np.linalg.norm(fast - ref) / np.linalg.norm(ref))
-        worst = max(worst, err)
-        t_fast = _time(refine(lime_solver.solve_multigrid, t_hat), 2 * repeat)
+        problem = measure.Problem.from_bgr(bgr)
+        accuracy = measure.multigrid_accuracy(problem)
+        worst = max(worst, accuracy.relative_error)
+        t_fast = _time(measure.timed_refinement(problem, "multigrid"), 2 * repeat)
         t_frame = _time(lambda: enhancer(bgr), 2 * repeat)
         one = ""
         if threads > 1:  # the same solve on one thread (as in the runner's worker processes)
@@ -381,7 +369,8 @@ def bench_lime(repeat: int = 5) -> int:
         ratio = (f"   {t_loop / t_fast:5.1f}x faster than the loop port, {t_direct / t_fast:4.1f}x than the "
                  f"reference" if label == "255×255" else "")
         print(f"    {label:<14} refine {t_fast * 1000:7.1f} ms   frame {t_frame * 1000:7.1f} ms   "
-              f"{info['iterations']:2d} iterations   rel. error {err:.1e} (guaranteed ≤ {info['residual']:.1e})"
+              f"{accuracy.iterations:2d} iterations   rel. error {accuracy.relative_error:.1e} "
+              f"(guaranteed ≤ {accuracy.guaranteed:.1e})"
               f"{one}{ratio}")
     print("  relative error on every LIME image (long side 512) and night crops:")
     cases = {p.stem: cv2.imread(str(p)) for p in sorted(lime_dir.glob("*.png"), key=lambda p: int(p.stem))}
@@ -392,11 +381,9 @@ def bench_lime(repeat: int = 5) -> int:
                                                     interpolation=cv2.INTER_AREA)})
     errors = []
     for name, bgr in cases.items():
-        t_hat, a_h, a_v = system(bgr)
-        fast = lime_solver.solve_multigrid(t_hat, a_h, a_v, alpha)
-        ref = lime_solver.solve_direct(t_hat, a_h, a_v, alpha)
-        errors.append(f"{name}: {np.linalg.norm(fast - ref) / np.linalg.norm(ref):.1e}")
-        worst = max(worst, float(np.linalg.norm(fast - ref) / np.linalg.norm(ref)))
+        error = measure.multigrid_accuracy(measure.Problem.from_bgr(bgr)).relative_error
+        errors.append(f"{name}: {error:.1e}")
+        worst = max(worst, error)
     print("    " + ", ".join(errors))
     print(f"  worst relative error {worst:.1e} (limit 1e-3)")
     return 0 if worst <= 1e-3 else 1

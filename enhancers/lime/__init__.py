@@ -18,6 +18,8 @@ Registered as ``lime``. For a BGR uint8 image S (scaled to [0, 1]):
 Conventions chosen here (the paper leaves them open): T is clamped below by ``floor`` = 1e-3 before
 the gamma so that R stays finite on black pixels; T is not clamped above 1 (the solution of the
 system already lies within [min T̂, max T̂], being a weighted average); R is clipped to [0, 1].
+
+What ``toolkit bench lime`` times and checks is public in :mod:`enhancers.lime.measure`.
 """
 
 from __future__ import annotations

@@ -8,8 +8,11 @@ import pytest
 import scipy.sparse as sp
 import scipy.sparse.linalg  # noqa: F401  (sp.linalg)
 
-from enhancers.lime import LIME
+from enhancers.lime import LIME, measure
 from enhancers.lime import solver as S
+from enhancers.lime.solver.assembly import _edge_arrays
+from enhancers.lime.solver.bound import _bound_factors, _energy_bound
+from enhancers.lime.solver.vectors import PARALLEL_MIN
 from tests.conftest import shared_path
 from toolkit.core.errors import ToolkitError
 from toolkit.core.registry import create_enhancer
@@ -160,9 +163,9 @@ def test_fast_solver_matches_direct_for_other_strategies(lime_lowlight, strategy
 def test_energy_bound_is_an_upper_bound_and_exact_at_the_error(small_system):
     """_energy_bound(r, δ) ≥ rᵀA⁻¹r ≥ ‖A⁻¹r‖² for every δ, with equality (first) at δ = A⁻¹r."""
     t_hat, a_h, a_v = small_system
-    east, south = S._edge_arrays(a_h, a_v, 0.15)
+    east, south = _edge_arrays(a_h, a_v, 0.15)
     a = S.assemble_matrix(a_h, a_v, 0.15)
-    factors = S._bound_factors(east, south)
+    factors = _bound_factors(east, south)
     work = [np.empty_like(t_hat) for _ in range(4)]
     rng = np.random.default_rng(2)
     for _ in range(5):
@@ -171,8 +174,8 @@ def test_energy_bound_is_an_upper_bound_and_exact_at_the_error(small_system):
         energy = float(r.ravel() @ e)
         assert np.linalg.norm(e) ** 2 <= energy * (1 + 1e-12)
         for delta in (np.zeros_like(r), rng.standard_normal(r.shape), e.reshape(r.shape) * 0.7):
-            assert S._energy_bound(r, delta, east, south, factors, *work) >= energy * (1 - 1e-9)
-        np.testing.assert_allclose(S._energy_bound(r, e.reshape(r.shape), east, south, factors, *work), energy,
+            assert _energy_bound(r, delta, east, south, factors, *work) >= energy * (1 - 1e-9)
+        np.testing.assert_allclose(_energy_bound(r, e.reshape(r.shape), east, south, factors, *work), energy,
                                    rtol=1e-8)
 
 
@@ -193,7 +196,7 @@ def test_same_bits_on_one_and_two_threads():
         pytest.skip("numba has a single thread here (NUMBA_NUM_THREADS=1 or one core)")
     frame = cv2.resize(cv2.imread(str(shared_path("data", "uavdark135_person11", "00001.jpg"))), (400, 300),
                        interpolation=cv2.INTER_AREA)
-    assert 300 * 400 // 4 >= S.PARALLEL_MIN
+    assert 300 * 400 // 4 >= PARALLEL_MIN
     saved = numba.get_num_threads()
     try:
         outputs = []
@@ -211,6 +214,21 @@ def test_degenerate_shapes(shape):
     t_hat = np.random.default_rng(1).random(shape)
     ref = S.refine_illumination(t_hat, solver="direct")
     assert _rel(S.refine_illumination(t_hat), ref) <= 1e-6
+
+
+
+def test_measurement_api_times_the_same_solves(lime_lowlight):
+    """What ``toolkit bench lime`` times and reports, through enhancers.lime.measure."""
+    problem = measure.Problem.from_bgr(lime_lowlight["1"][:60, :80])
+    np.testing.assert_array_equal(problem.t_hat, _t_hat(lime_lowlight["1"][:60, :80]))
+    reference = measure.timed_refinement(problem, "reference")()
+    assert _rel(measure.timed_refinement(problem, "loop port")(), reference) <= 1e-9
+    assert _rel(measure.timed_refinement(problem, "multigrid")(), reference) <= 1e-3
+    loop, vectorised = (measure.timed_assembly(problem, m)() for m in ("loop port", "vectorised"))
+    assert abs(loop - vectorised).max() <= 1e-9 * abs(vectorised).max()
+    accuracy = measure.multigrid_accuracy(problem)
+    assert accuracy.iterations >= 1 and 0 < accuracy.guaranteed <= 1e-3 and accuracy.relative_error <= 1e-3
+    assert set(measure.REFINEMENTS) == {"loop port", "reference", "multigrid"}
 
 
 # -- the enhancer ----------------------------------------------------------------------------------
