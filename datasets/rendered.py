@@ -32,8 +32,9 @@ def _texture(rng: np.random.Generator, height: int, width: int, scales=(4, 16, 4
     return np.clip(out, 0, 1)
 
 
-def render_sequence(seed: int, frames: int, size=(320, 240), night: bool = False):
-    """Frames (list of uint8 BGR) and the exact ground truth (frames × 4) of one sequence."""
+def render_moving_target(seed: int, frames: int, size=(320, 240), night: bool = False):
+    """One sequence of a textured target moving over a textured ground: frames (list of uint8 BGR)
+    and the exact ground truth (frames × 4)."""
     rng = np.random.default_rng(seed)
     width, height = size
     background = _texture(rng, height, width)
@@ -73,7 +74,7 @@ def load_rendered(root: str | Path | None = None, sequences: int = 3, frames: in
     def build(tmp: Path) -> None:
         for i in range(sequences):
             name = f"render{i + 1:02d}"
-            images, boxes = render_sequence(seed * 1000 + i, frames, night=night)
+            images, boxes = render_moving_target(seed * 1000 + i, frames, night=night)
             (tmp / "data_seq" / name).mkdir(parents=True)
             for k, image in enumerate(images, start=1):
                 cv2.imwrite(str(tmp / "data_seq" / name / f"{k:06d}.jpg"), image, [cv2.IMWRITE_JPEG_QUALITY, 95])

@@ -360,7 +360,7 @@ def motion_blurred(geometry: SequenceGeometry, world: np.ndarray, index: int, sh
     return encode_srgb8(total / len(offsets))
 
 
-def render_sequence(geometry: SequenceGeometry, out: Path, camera: NightCamera = NightCamera()) -> None:
+def render_twins(geometry: SequenceGeometry, out: Path, camera: NightCamera = NightCamera()) -> None:
     """Write ``out/day/%06d.jpg`` and ``out/night/%06d.jpg`` for every frame of ``geometry``."""
     rng = np.random.default_rng([geometry.seed, geometry.index, VERSION, 1])
     world = render_world(rng, geometry.roads)
@@ -410,7 +410,7 @@ class SynthDarkSequence(Sequence):
 
 
 def _render_job(geometry: SequenceGeometry, folder: Path) -> str:
-    build_once(folder, lambda tmp: render_sequence(geometry, tmp))
+    build_once(folder, lambda tmp: render_twins(geometry, tmp))
     return geometry.name
 
 

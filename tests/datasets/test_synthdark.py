@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from datasets.camera import frame_statistics
-from datasets.synthdark import FRAME_SIZE, RECIPES, make_geometry, render_sequence
+from datasets.synthdark import FRAME_SIZE, RECIPES, make_geometry, render_twins
 from toolkit.core.errors import ToolkitError
 from toolkit.evaluation.report import evaluate
 from toolkit.core.registry import create_dataset
@@ -49,7 +49,7 @@ def test_rendering_is_deterministic_and_night_is_dark(twins, tmp_path, real_nigh
     night, day = twins
     seq = night["car09"]
     cached = seq.frame_paths  # renders into the cache
-    render_sequence(seq.geometry, tmp_path / "again")
+    render_twins(seq.geometry, tmp_path / "again")
     for k in (0, 50, len(seq) - 1):
         assert (tmp_path / "again" / "night" / cached[k].name).read_bytes() == cached[k].read_bytes()
     frame = seq.load_frame(0)
