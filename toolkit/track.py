@@ -10,6 +10,11 @@ written to a temporary name and renamed, so a crash never leaves a half file.
 A live source (a camera index) with ``--max-latency-ms`` is read by a background thread; the
 tracker always takes the newest frame, and frames older than the budget that it never reached are
 dropped and counted. Files never drop a frame.
+
+:func:`track_video` reads in steps: :func:`check_track_options`, :func:`open_source`,
+:func:`track_frames` (the per-frame loop, booking a :class:`TrackLog`, drawing through an
+:class:`AnnotatedView`), :func:`close_outputs`, :func:`write_track_files` and the
+:class:`TrackSummary` that ``toolkit track`` prints.
 """
 
 from __future__ import annotations
@@ -33,6 +38,7 @@ STAGES = ("decode", "enhancer", "tracker", "total")
 
 
 def parse_box(text: str) -> tuple[float, float, float, float]:
+    """``--init``'s ``x,y,w,h`` as four floats; a one-line error unless finite with a positive size."""
     try:
         values = tuple(float(v) for v in text.split(","))
     except ValueError:
@@ -45,6 +51,7 @@ def parse_box(text: str) -> tuple[float, float, float, float]:
 
 
 def has_display() -> bool:
+    """Whether ``--show`` can open a window (on Linux: DISPLAY or WAYLAND_DISPLAY is set)."""
     if sys.platform.startswith("linux"):
         return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
     return True
@@ -65,6 +72,8 @@ class FrameSource:
 
 
 class FolderSource(FrameSource):
+    """The images of a folder, sorted by name, all of one size."""
+
     def __init__(self, folder: Path):
         from datasets.base import list_images
 
@@ -131,22 +140,27 @@ class CaptureSource(FrameSource):
                         lock.wait(0.5)
                     if not queue:
                         return
-                    now = time.perf_counter()
-                    # the newest frame is always processed; older ones are kept only while fresh
-                    while len(queue) > 1 and now - queue[0][0] > self.max_latency:
-                        queue.popleft()
-                        self.dropped += 1
+                    self._drop_stale(queue)
                     _, frame, seconds = queue.popleft()
                 yield frame, seconds
         finally:
             stop.set()
             thread.join(timeout=2.0)
 
+    def _drop_stale(self, queue: deque) -> None:
+        """Drop (and count) the queued frames older than the budget, never the newest one."""
+        now = time.perf_counter()
+        # the newest frame is always processed; older ones are kept only while fresh
+        while len(queue) > 1 and now - queue[0][0] > self.max_latency:
+            queue.popleft()
+            self.dropped += 1
+
     def close(self):
         self.capture.release()
 
 
 def open_source(video: str, max_latency_ms: Optional[float] = None) -> FrameSource:
+    """A camera for a digit string (live), else an image folder or a video file; one-line errors otherwise."""
     import cv2
 
     if video.strip().isdigit():
@@ -168,6 +182,7 @@ def open_source(video: str, max_latency_ms: Optional[float] = None) -> FrameSour
 
 # -- drawing ---------------------------------------------------------------------------------------
 def draw_box(image: np.ndarray, box, colour=(0, 255, 0)) -> np.ndarray:
+    """A copy of ``image`` with ``box`` drawn, unless the box is not finite or has no area."""
     import cv2
 
     out = np.ascontiguousarray(image).copy()
@@ -276,12 +291,73 @@ def write_track_files(out: Path, boxes: list, rows: list) -> None:
         f"{i},{d:.4f},{e:.4f},{t:.4f},{s:.4f}\n" for i, d, e, t, s in rows))
 
 
-def track_video(video: str, spec, init_box, out: Path, start: int = 0, show: bool = False,
-                max_latency_ms: Optional[float] = None, budget_ms: Optional[float] = None,
-                fps: Optional[float] = None, video_out: bool = True) -> TrackSummary:
-    """Track ``spec`` (a :class:`toolkit.run.RunSpec`) from ``init_box`` on frame ``start`` of ``video``."""
-    from toolkit.run import GroupStepper
+class AnnotatedView:
+    """The image for ``annotated.mp4`` and the ``--show`` window: the box drawn on the input and, with an
+    enhancer other than identity, on the enhanced view beside it."""
 
+    def __init__(self, spec, stepper, writer: AnnotatedWriter, video_out: bool, show: bool):
+        self.writer = writer if video_out else None
+        self.show = show
+        self.side_by_side = spec.enhancer != "identity"
+        self.display_enhancer = None
+        if self.side_by_side and stepper.plugins[0][2] == "patch":
+            # the tracker only enhances its crops, so the view beside the input is enhanced for display alone
+            self.display_enhancer = stepper.plugins[0][1]
+
+    @property
+    def wanted(self) -> bool:
+        """False for onboard use (no video, no window), which then draws nothing and enhances nothing twice."""
+        return self.writer is not None or self.show
+
+    def present(self, frame: np.ndarray, step, box) -> bool:
+        """Draw ``box``, write the image and show it; False once Esc or q is pressed in the window."""
+        image = draw_box(frame, box)
+        if self.side_by_side:
+            view = self.display_enhancer(frame) if self.display_enhancer is not None else step.view
+            image = np.concatenate([image, draw_box(view, box)], axis=1)
+        if self.writer is not None:
+            self.writer.write(image)
+        if self.show:
+            import cv2
+
+            cv2.imshow("toolkit track", image)
+            if cv2.waitKey(1) & 0xFF in (27, ord("q")):
+                return False
+        return True
+
+
+@dataclass
+class TrackLog:
+    """What the frame loop books: a box and a latency row (milliseconds) per tracked frame, and its clock."""
+
+    boxes: list = field(default_factory=list)
+    rows: list = field(default_factory=list)  # (frame index, decode, enhancer, tracker, total)
+    frames_read: int = 0  # the frames skipped before --start included
+    began: Optional[float] = None
+    ended: Optional[float] = None
+
+    def book(self, index: int, decode_seconds: float, step) -> tuple:
+        """Record the stepper's result on frame ``index``; returns its box as floats."""
+        total = decode_seconds + step.enhancer_seconds + step.tracker_seconds
+        box = tuple(float(v) for v in step.box)
+        self.boxes.append(box)
+        self.rows.append((index, decode_seconds * 1e3, step.enhancer_seconds * 1e3, step.tracker_seconds * 1e3,
+                          total * 1e3))
+        return box
+
+    @property
+    def wall_seconds(self) -> float:
+        return self.ended - self.began if self.began is not None else 0.0
+
+    def summary(self, source: FrameSource, budget_ms: float, out: Path) -> TrackSummary:
+        table = np.asarray([r[1:] for r in self.rows], dtype=float)
+        return TrackSummary(frames=len(self.boxes), dropped=source.dropped, wall_seconds=self.wall_seconds,
+                            latency_ms={stage: table[:, k] for k, stage in enumerate(STAGES)},
+                            budget_ms=budget_ms, live=source.live, out=out)
+
+
+def check_track_options(start: int, max_latency_ms: Optional[float], show: bool) -> None:
+    """The option errors ``track_video`` raises before it builds or opens anything."""
     if start < 0:
         raise ToolkitError(f"--start must be 0 or more, got {start}")
     if max_latency_ms is not None and max_latency_ms <= 0:
@@ -289,73 +365,79 @@ def track_video(video: str, spec, init_box, out: Path, start: int = 0, show: boo
     if show and not has_display():
         raise ToolkitError("--show needs a display, and neither DISPLAY nor WAYLAND_DISPLAY is set "
                            "(drop --show; the annotated video is written to --out)")
+
+
+def latency_budget(budget_ms: Optional[float], max_latency_ms: Optional[float]) -> float:
+    """The budget the summary checks: ``budget_ms``, else ``--max-latency-ms``, else 33 ms."""
+    if budget_ms is not None:
+        return budget_ms
+    return max_latency_ms if max_latency_ms is not None else DEFAULT_BUDGET_MS
+
+
+def track_frames(source: FrameSource, stepper, start: int, view: AnnotatedView) -> TrackLog:
+    """Step the tracker over the source from frame ``start`` on (frame ``start`` initialises it)."""
+    log = TrackLog()
+    frames = source.frames()
+    while True:
+        asked = time.perf_counter()
+        try:
+            frame, decode_seconds = next(frames)
+        except StopIteration:
+            break
+        index = log.frames_read
+        log.frames_read += 1
+        if index < start:
+            continue
+        if log.began is None:
+            log.began = asked  # the clock includes the first tracked frame, where the stepper initialises
+        step = stepper.step(frame, index - start)[0]
+        box = log.book(index, decode_seconds, step)
+        if view.wanted and not view.present(frame, step, box):
+            break
+    log.ended = time.perf_counter()
+    return log
+
+
+def close_outputs(writer: AnnotatedWriter, source: FrameSource, out: Path, created: bool, keep: bool,
+                  show: bool) -> None:
+    """Finish the video (renamed into place, or discarded when ``keep`` is False), then the source and window."""
+    writer.close(keep=keep)
+    source.close()
+    if not keep and created and not any(out.iterdir()):
+        out.rmdir()  # a run that failed leaves no empty --out folder behind
+    if show:
+        import cv2
+
+        cv2.destroyAllWindows()
+
+
+def track_video(video: str, spec, init_box, out: Path, start: int = 0, show: bool = False,
+                max_latency_ms: Optional[float] = None, budget_ms: Optional[float] = None,
+                fps: Optional[float] = None, video_out: bool = True) -> TrackSummary:
+    """Track ``spec`` (a :class:`toolkit.run.RunSpec`) from ``init_box`` on frame ``start`` of ``video``.
+
+    Writes ``boxes.txt``, ``latency.csv`` and (``video_out``) ``annotated.mp4`` to ``out``; a failed run
+    writes nothing there and removes an ``out`` it created.
+    """
+    from toolkit.run import GroupStepper
+
+    check_track_options(start, max_latency_ms, show)
     init_box = tuple(float(v) for v in init_box)
     stepper = GroupStepper([spec], init_box)  # unknown names or an impossible mode fail before any I/O
     source = open_source(str(video), max_latency_ms)
-    budget = DEFAULT_BUDGET_MS if budget_ms is None else budget_ms
-    if budget_ms is None and max_latency_ms is not None:
-        budget = max_latency_ms
     out = Path(out)
     created = not out.exists()
     out.mkdir(parents=True, exist_ok=True)
     writer = AnnotatedWriter(out / "annotated.mp4", fps if fps is not None else source_fps(source))
-    side_by_side = spec.enhancer != "identity"
-    display_enhancer = None
-    if side_by_side and stepper.plugins[0][2] == "patch":
-        display_enhancer = stepper.plugins[0][1]  # the tracker only enhances its crops: enhance for display
-    boxes, rows = [], []
+    view = AnnotatedView(spec, stepper, writer, video_out, show)
     keep = False
-    began = None
     try:
-        import cv2
-
-        index = -1
-        frames = source.frames()
-        while True:
-            t0 = time.perf_counter()
-            try:
-                frame, decode_seconds = next(frames)
-            except StopIteration:
-                break
-            index += 1
-            if index < start:
-                continue
-            if began is None:
-                began = t0  # the stepper checks the init box against this first frame
-            step = stepper.step(frame, index - start)[0]
-            total = decode_seconds + step.enhancer_seconds + step.tracker_seconds
-            box = tuple(float(v) for v in step.box)
-            boxes.append(box)
-            rows.append((index, decode_seconds * 1e3, step.enhancer_seconds * 1e3, step.tracker_seconds * 1e3,
-                         total * 1e3))
-            if not (video_out or show):  # onboard use: no drawing, no second enhancement for the view
-                continue
-            image = draw_box(frame, box)
-            if side_by_side:
-                view = display_enhancer(frame) if display_enhancer is not None else step.view
-                image = np.concatenate([image, draw_box(view, box)], axis=1)
-            if video_out:
-                writer.write(image)
-            if show:
-                cv2.imshow("toolkit track", image)
-                if cv2.waitKey(1) & 0xFF in (27, ord("q")):
-                    break
-        if not boxes:
-            raise ToolkitError(f"the source has no frame {start} to start from (it has {index + 1} frames)",
+        log = track_frames(source, stepper, start, view)
+        if not log.boxes:
+            raise ToolkitError(f"the source has no frame {start} to start from (it has {log.frames_read} frames)",
                                None if str(video).isdigit() else video)
         keep = True
     finally:
-        wall = time.perf_counter() - began if began is not None else 0.0
-        writer.close(keep=keep)
-        source.close()
-        if not keep and created and not any(out.iterdir()):
-            out.rmdir()  # a run that failed leaves no empty --out folder behind
-        if show:
-            import cv2
-
-            cv2.destroyAllWindows()
-    write_track_files(out, boxes, rows)
-    table = np.asarray([r[1:] for r in rows], dtype=float)
-    return TrackSummary(frames=len(boxes), dropped=source.dropped, wall_seconds=wall,
-                        latency_ms={stage: table[:, k] for k, stage in enumerate(STAGES)},
-                        budget_ms=budget, live=source.live, out=out)
+        close_outputs(writer, source, out, created, keep, show)
+    write_track_files(out, log.boxes, log.rows)
+    return log.summary(source, latency_budget(budget_ms, max_latency_ms), out)
