@@ -4,8 +4,11 @@ Each row names the module and class that implement an enhancer, what ``toolkit l
 (its marks, the map size it tracks with) and its **tags**, the named weights it can load:
 ``--enhancer darklighter.synthdark_s350`` is DarkLighter with our weights, a bare ``darklighter``
 its default tag (the authors'). The module registers the class with ``@register_enhancer`` when the
-registry first imports it (:mod:`toolkit.core.registry`). A new built-in enhancer adds one row
-here; a user's own enhancer just uses ``@register_enhancer("name", tags={...})``.
+registry first imports it (:mod:`toolkit.core.registry`). A row may also name the enhancer's entry in
+``toolkit bench enhancers`` (``bench=``: a function in ``enhancers/<name>/bench.py`` that prints its
+lines); the benchmark runs them in the order of the rows. So a new built-in enhancer adds one row
+here, with its training recipe, export and bench entry in its own package, and no edit elsewhere;
+a user's own enhancer just uses ``@register_enhancer("name", tags={...}, bench=...)``.
 """
 
 from __future__ import annotations
@@ -31,23 +34,30 @@ def _learned(name: str, authors_file: str, authors_about: str) -> dict:
             "synthdark_s350": Tag({"weights": HERE / name / "weights" / f"{name}_synthdark_s350.pth"}, OURS)}
 
 
+# The order of the rows is the order of `toolkit bench enhancers`: DarkLighter's lines open with the
+# machine (torch, CPUs, load), LIME's one line sits beside the learned ones, and EnlightenGAN's comes
+# last because its 1280×720 frame alone takes tens of seconds.
 ENHANCERS.declare("identity", "enhancers.identity:Identity", "No enhancement (the baseline run of every tracker).")
-ENHANCERS.declare("lime", "enhancers.lime:LIME",
-                  "LIME (TIP 2017): illumination map = refined max-RGB, image / map^γ; no learned parameters.")
 ENHANCERS.declare("darklighter", "enhancers.darklighter:DarkLighter",
                   "DarkLighter ME-Net (IROS 2021): 8 illumination-gain and noise maps, S_i = (S_{i-1} - N_i) * E_i.",
                   tags=_learned("darklighter", "official_Epoch193.pth", "the authors' released checkpoint (Epoch193)"),
-                  marks=("trainable", "export"), defaults={"map_size": TRACKING_MAP_SIZE})
+                  marks=("trainable", "export"), defaults={"map_size": TRACKING_MAP_SIZE},
+                  bench="enhancers.darklighter.bench:print_bench")
 ENHANCERS.declare("zerodce", "enhancers.zerodce:ZeroDCE",
                   "Zero-DCE (CVPR 2020): 8 iterations of a pixel-wise quadratic curve, x + r(x² - x).",
                   tags=_learned("zerodce", "official_Epoch99.pth", "the authors' released checkpoint (Epoch99)"),
-                  marks=("trainable", "export"), defaults={"map_size": TRACKING_MAP_SIZE})
+                  marks=("trainable", "export"), defaults={"map_size": TRACKING_MAP_SIZE},
+                  bench="enhancers.zerodce.bench:print_bench")
+ENHANCERS.declare("lime", "enhancers.lime:LIME",
+                  "LIME (TIP 2017): illumination map = refined max-RGB, image / map^γ; no learned parameters.",
+                  bench="enhancers.lime.bench:print_bench")
 ENHANCERS.declare("enlightengan", "enhancers.enlightengan:EnlightenGAN",
                   "EnlightenGAN (TIP 2021): attention-guided U-Net generator, output = x + A·G(x, A).",
                   # not bundled: the tag names where to put the download
                   tags={"authors": Tag({"weights": HERE / "enlightengan" / "weights" / "200_net_G_A.pth"},
                                        ENLIGHTENGAN_PUBLISHED)},
-                  marks=("export",), defaults={"map_size": TRACKING_MAP_SIZE})
+                  marks=("export",), defaults={"map_size": TRACKING_MAP_SIZE},
+                  bench="enhancers.enlightengan.bench:print_bench")
 
 
 def __getattr__(name: str):

@@ -4,6 +4,10 @@
 the numba kernels and by the straightforward numpy implementation of pysot's loops
 (:mod:`toolkit.evaluation.reference`); the numbers must be identical. Then the whole evaluation,
 file parsing included, from files on disk.
+
+``bench_enhancers``: each enhancer's entry, which lives with the plug-in (``enhancers/<name>/bench.py``)
+and is declared in its registry row, so this module names no enhancer.
+``bench_lime``: LIME's solver against the direct sparse solve and the Python-loop port.
 """
 
 from __future__ import annotations
@@ -15,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from datasets.base import Dataset, Sequence
-from toolkit.core.paths import SHARED_DATA, SHARED_REFERENCE
+from toolkit.core.paths import SHARED_DATA
 from toolkit.evaluation import reference
 from toolkit.evaluation.conventions import get_convention
 from toolkit.core.io import atomic_write_text, format_boxes
@@ -104,213 +108,18 @@ def bench_eval(sequences: int = 135, frames: int = 930, runs: int = 5) -> int:
     return 0 if identical else 1
 
 
-def matmul_gflops(size: int = 2048, repeat: int = 5) -> float:
-    """fp32 matrix-multiply throughput of this machine right now (median of ``repeat``)."""
-    import torch
-
-    a, b = torch.randn(size, size), torch.randn(size, size)
-    torch.mm(a, b)
-    times = []
-    for _ in range(repeat):
-        start = time.perf_counter()
-        torch.mm(a, b)
-        times.append(time.perf_counter() - start)
-    return 2 * size ** 3 / float(np.median(times)) / 1e9
-
-
-def _best_ms(fn, repeat: int) -> float:
-    """Best of ``repeat`` after one warm-up call: on a shared machine the minimum is the stable figure."""
-    fn()
-    best = float("inf")
-    for _ in range(repeat):
-        start = time.perf_counter()
-        fn()
-        best = min(best, time.perf_counter() - start)
-    return best * 1000
-
-
-def _max_map_diff(a, b, image: np.ndarray) -> float:
-    """Largest |difference| between the maps of two enhancers for ``image`` at full resolution."""
-    import torch
-
-    from enhancers.learned import to_network_input
-
-    x = to_network_input(image)
-    with torch.inference_mode():
-        return max(float((p - q).abs().max()) for p, q in zip(a.maps(x), b.maps(x)))
-
-
 def bench_enhancers(repeat: int = 5, threads: tuple = (1, 2)) -> int:
-    """DarkLighter (and Zero-DCE at 287²): plain module vs the pruned, fused fast path, raw vs flushed
-    checkpoint; ms per patch (uint8 in, uint8 out) at 127², 255², 287² and per 960×540 frame with
-    bounded maps, at 1 and 2 threads, each against the fp32 matmul peak measured at that thread count
-    in this run. The share of peak counts the faithful network's 2 × 74.6 K FLOP per pixel (biases
-    excluded), so pruning shows as a higher share. Fails if the fast maps differ by more than 1e-5."""
-    import os
+    """Every enhancer's own bench entry (the ``bench=`` of its row in :mod:`enhancers`, or of its
+    ``@register_enhancer``), in the order the plug-ins were declared: each prints its lines (plain
+    module vs fast path, ms per patch and frame, share of the fp32 matmul peak at each of ``threads``,
+    best of ``repeat``) and says whether its checks passed. 1 if any failed, else 0."""
+    from toolkit.core.registry import ENHANCERS
 
-    import numba
-    import torch
-
-    from enhancers.darklighter import DarkLighter
-    from enhancers.darklighter.model import MENet
-    from toolkit.core.weights import load_weights
-    from enhancers.zerodce import ZeroDCE
-
-    flops_per_pixel = 2 * 74_592  # multiply-adds of ME-Net ×2, biases excluded
-    try:
-        fast, plain = DarkLighter(), DarkLighter(fast=False)
-    except Exception as exc:
-        print(f"darklighter: not runnable here ({exc})")
-        return 1
-    saved_threads = torch.get_num_threads()
-    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
-    print(f"darklighter weights: {fast.weights} ({fast.flushed_weights} weights |w| < 1e-30 flushed)")
-    print(f"torch {torch.__version__}, oneDNN fast path: {fast.fast.oneDNN}; {os.cpu_count()} CPUs, "
-          f"load average {load:.2f}; best of {repeat}")
-    f = fast.fast
-    print(f"pruned channels kept (conv1–5, heads): {[f.live[k] for k in f.live if k != 'x']} of "
-          f"{[f.widths[k] for k in f.widths if k != 'x']}; {f.macs_per_pixel} of {f.full_macs_per_pixel} MAC "
-          f"per pixel; constant (positive-bias) dead channels kept: {f.constant_kept}")
-
-    raw = MENet().eval()
-    load_weights(raw, fast.weights, flush_denormals=False)
-    x = torch.rand(1, 3, 127, 127)
-    with torch.inference_mode():
-        t_raw = _best_ms(lambda: raw(x), 1)
-        t_flushed = _best_ms(lambda: plain.model(x), repeat)
-        same = torch.equal(raw(x)[0], plain.model(x)[0])
-    print(f"127² plain module, {saved_threads} threads: raw checkpoint {t_raw:8.1f} ms   flushed {t_flushed:6.1f} ms   "
-          f"ratio {t_raw / t_flushed:5.1f}x   bit-identical output: {same}")
-
-    rng = np.random.default_rng(0)
-    sizes = ((127, 127), (255, 255), (287, 287), (540, 960))
-    images = {hw: rng.integers(0, 40, (*hw, 3), dtype=np.uint8) for hw in sizes}
-    worst = max(_max_map_diff(plain, fast, images[hw]) for hw in sizes[:3])
-    saved_numba = numba.get_num_threads()
-    for n in threads:
-        torch.set_num_threads(n)
-        numba.set_num_threads(min(n, numba.config.NUMBA_NUM_THREADS))  # the frame path's fused steps
-        peak = matmul_gflops()
-        print(f"{n} thread{'s' if n > 1 else ''}: fp32 matmul peak (torch.mm 2048²) {peak:.0f} GFLOP/s; "
-              f"load average {os.getloadavg()[0]:.2f}")
-        for h, w in sizes:
-            image = images[(h, w)]
-            t_plain = _best_ms(lambda: plain(image), repeat)
-            t_fast = _best_ms(lambda: fast(image), repeat)
-            bounded = max(h, w) > (fast.map_size or 10 ** 9)
-            label = f"{w}×{h}" + (f" (maps ≤ {fast.map_size} px)" if bounded else "")
-            line = f"  {label:<34} plain {t_plain:7.1f} ms   fast {t_fast:7.1f} ms   {t_plain / t_fast:4.2f}x"
-            if not bounded:
-                share = [h * w * flops_per_pixel / (t / 1000) / 1e9 / peak * 100 for t in (t_plain, t_fast)]
-                line += f"   of peak: plain {share[0]:4.0f} %, fast {share[1]:4.0f} %"
-            else:  # the fast path upsamples inside the steps; against materialised upsampled maps:
-                t_unfused = _best_ms(lambda: fast.enhance(image, fuse=False), repeat)
-                line += f"   (fast, maps upsampled first: {t_unfused:.1f} ms)"
-            print(line)
-    torch.set_num_threads(saved_threads)
-    numba.set_num_threads(saved_numba)
-    print(f"  max |fast − plain| over the E/N maps at 127², 255², 287²: {worst:.1e} (limit 1e-5)")
-
-    zfast, zplain = ZeroDCE(), ZeroDCE(fast=False)
-    image = images[(287, 287)]
-    zdiff = _max_map_diff(zplain, zfast, image)
-    print(f"zerodce 287², {saved_threads} threads: plain {_best_ms(lambda: zplain(image), repeat):.1f} ms   "
-          f"fast {_best_ms(lambda: zfast(image), repeat):.1f} ms   max |fast − plain| {zdiff:.1e}; "
-          f"{zfast.fast.macs_per_pixel} of {zfast.fast.full_macs_per_pixel} MAC per pixel")
-    _lime_line(images[(287, 287)], repeat)
-    egan_ok = _enlightengan_lines(threads)
-    return 0 if same and worst <= 1e-5 and zdiff <= 1e-5 and egan_ok else 1
-
-
-def _enlightengan_weights() -> str | None:
-    """The user's EnlightenGAN weights, else the reference's random-BN stand-in weights made once in
-    the cache by ../shared/reference/enlightengan/make_weights.py (speed does not depend on values)."""
-    import os
-    import subprocess
-    import sys
-
-    from enhancers.enlightengan import EnlightenGAN
-    from toolkit.core.cache import cache_dir
-
-    found = EnlightenGAN.default_weights()
-    script = SHARED_REFERENCE / "enlightengan" / "make_weights.py"
-    if found or not script.is_file():
-        return found
-    path = cache_dir("enlightengan") / "standin_bnrandom_200_net_G_A.pth"
-    if not path.is_file():
-        tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-        subprocess.run([sys.executable, str(script), str(tmp), "--bn", "random"], check=True, capture_output=True)
-        os.replace(tmp, path)  # atomic: the file appears whole or not at all
-    return str(path)
-
-
-def _enlightengan_lines(threads: tuple, repeat: int = 2) -> bool:
-    """EnlightenGAN's generator (250,080 MAC per padded pixel): plain module vs the oneDNN fast path at
-    287² and 960×540 per thread count against that count's fp32 matmul peak, then the plain module on
-    a 1280×720 frame. Full resolution (map_size off). False if fast and plain differ by > 2e-5."""
-    import os
-
-    import torch
-
-    from enhancers.enlightengan import EnlightenGAN
-    from enhancers.enlightengan.model import MACS_PER_PIXEL, attention_map, pads
-
-    weights = _enlightengan_weights()
-    if weights is None:
-        print("enlightengan: no weights and no stand-in generator found; skipped")
-        return True
-    fast, plain = EnlightenGAN(weights=weights, map_size=None), EnlightenGAN(weights=weights, map_size=None, fast=False)
-    if fast.fast is None:
-        print("enlightengan: no oneDNN fast path here; skipped")
-        return True
-    print(f"enlightengan weights: {weights}; {MACS_PER_PIXEL:,} MAC per padded pixel; best of {repeat}")
-    rng = np.random.default_rng(0)
-    saved_threads = torch.get_num_threads()
-    worst = 0.0
-    for n in threads:
-        torch.set_num_threads(n)
-        peak = matmul_gflops()
-        print(f"  {n} thread{'s' if n > 1 else ''}: fp32 matmul peak {peak:.0f} GFLOP/s; load average {os.getloadavg()[0]:.2f}")
-        for h, w in ((287, 287), (540, 960)):
-            x = torch.from_numpy(rng.uniform(-1, -0.7, (1, 3, h, w)).astype(np.float32))
-            a = attention_map(x)
-            t_plain = _best_ms(lambda: plain.generator(x, a), repeat if h < 500 else 1)
-            t_fast = _best_ms(lambda: fast.generator(x, a), repeat)
-            worst = max(worst, float((plain.generator(x, a)[0] - fast.generator(x, a)[0]).abs().max()))
-            gflop = 2 * MACS_PER_PIXEL * (h + sum(pads(h))) * (w + sum(pads(w))) / 1e9
-            share = [gflop / (t / 1000) / peak * 100 for t in (t_plain, t_fast)]
-            print(f"    {w}×{h}  plain {t_plain:8.1f} ms   fast {t_fast:8.1f} ms   {t_plain / t_fast:4.2f}x   "
-                  f"of peak: plain {share[0]:4.0f} %, fast {share[1]:4.0f} %   ({gflop / 2:.1f} GMAC)")
-    torch.set_num_threads(saved_threads)
-    x = torch.from_numpy(rng.uniform(-1, -0.7, (1, 3, 720, 1280)).astype(np.float32))
-    a = attention_map(x)
-    start = time.perf_counter()
-    plain.generator(x, a)  # one run: tens of seconds per frame in the authors' own code here
-    t_hd = (time.perf_counter() - start) * 1000
-    print(f"  1280×720 plain module, {saved_threads} threads: {t_hd / 1000:.1f} s per frame (230 GMAC); "
-          f"max |fast − plain| above {worst:.1e} (limit 2e-5: each is ~1e-5 of float64)")
-    return worst <= 2e-5
-
-
-def _lime_line(patch, repeat: int) -> None:
-    """LIME beside the learned enhancers: a 287² patch and a 960×540 night frame, uint8 to uint8."""
-    import cv2
-    import numba
-
-    from enhancers.lime import LIME
-
-    night = SHARED_DATA / "uavdark135_person11" / "00001.jpg"
-    lime, source = LIME(), "random patch"
-    if night.is_file():  # a real night frame (UAVDark135 person11, 1280×720) and a native-resolution crop
-        full = cv2.imread(str(night))
-        patch, source = np.ascontiguousarray(full[400:687, 800:1087]), "UAVDark135 person11"
-        frame = cv2.resize(full, (960, 540), interpolation=cv2.INTER_AREA)
-    else:
-        frame = cv2.resize(patch, (960, 540))
-    print(f"lime ({numba.get_num_threads()} numba threads, {source}): 287² "
-          f"{_best_ms(lambda: lime(patch), 2 * repeat):.1f} ms   "
-          f"960×540 frame {_best_ms(lambda: lime(frame), 2 * repeat):.1f} ms   "
-          f"(solver vs direct and loop port: toolkit bench lime)")
+    passed = True
+    for entry in ENHANCERS.in_declared_order():
+        if entry.bench is not None:
+            passed = entry.bench(threads=tuple(threads), repeat=repeat) and passed  # every entry runs
+    return 0 if passed else 1
 
 
 def bench_lime(repeat: int = 5) -> int:

@@ -14,6 +14,12 @@ The module (and torch with it) is imported on the first ``entry.factory`` or ``c
 ``@register_*`` decorator then fills the declared entry. So ``toolkit list`` and name lookups never
 import torch.
 
+**Bench entries.** A plug-in may name its own entry in ``toolkit bench`` (``bench=
+"enhancers.darklighter.bench:print_bench"``, in its declaration or its ``@register_*``): a function
+of ``threads`` and ``repeat`` that prints its lines and returns whether its checks passed. The
+benchmark runs the entries in the order the plug-ins were declared (:meth:`Registry.in_declared_order`),
+so a new plug-in brings its measurements with it and the benchmark names none of them.
+
 **Tags** (timm's ``resnet50.a1_in1k``): a plug-in may carry named variants, each a set of
 constructor parameters (:class:`Tag`): ``darklighter.synthdark_s350`` is DarkLighter with our weights,
 ``nanotrack.opencv`` NanoTrack with OpenCV's preset. A bare name means the plug-in's default tag. A
@@ -83,7 +89,7 @@ class Entry:
                  tags: Optional[Mapping[str, Tag | Mapping[str, Any]]] = None, default_tag: Optional[str] = None,
                  availability: Optional[Callable[[], tuple[bool, str]] | str] = None,
                  marks: Optional[tuple[str, ...]] = None, defaults: Optional[Mapping[str, Any]] = None,
-                 kind: str = "plug-in"):
+                 bench: Optional[Callable[..., bool] | str] = None, kind: str = "plug-in"):
         if factory is None and target is None:
             raise ToolkitError(f"{kind} {name!r}: give its factory or the module:attribute that holds it")
         self.name, self.source, self.kind = name, source, kind
@@ -101,6 +107,7 @@ class Entry:
         self._availability = availability
         self._marks = marks
         self._defaults = dict(defaults) if defaults is not None else None
+        self._bench = bench
 
     def __repr__(self) -> str:
         return f"Entry({self.name!r}, {self.qualname}, {self.source!r})"
@@ -140,6 +147,14 @@ class Entry:
         factory = self.factory
         return tuple(mark for mark, has in (("trainable", getattr(factory, "training_recipe", None)),
                                             ("export", getattr(factory, "learned", False))) if has)
+
+    @property
+    def bench(self) -> Optional[Callable[..., bool]]:
+        """The plug-in's entry in ``toolkit bench`` (``print_bench(threads, repeat) -> passed``), its
+        module imported on first use when declared as ``"module:function"``; None when it has none."""
+        if isinstance(self._bench, str):
+            self._bench = _attribute(self._bench)
+        return self._bench
 
     def parameter_default(self, parameter: str) -> Any:
         """The default of the factory's keyword ``parameter``, ``inspect.Parameter.empty`` when it has
@@ -235,9 +250,11 @@ class Registry:
 
     # -- registration ---------------------------------------------------------------------------
     def register(self, name: str, factory: Callable[..., Any] | None = None, *, source: str | None = None,
-                 tags: Optional[Mapping[str, Tag | Mapping[str, Any]]] = None, default_tag: Optional[str] = None):
+                 tags: Optional[Mapping[str, Tag | Mapping[str, Any]]] = None, default_tag: Optional[str] = None,
+                 bench: Optional[Callable[..., bool] | str] = None):
         """Register ``factory`` under ``name``; usable as ``@registry.register("name")``. ``tags``:
-        its named variants (``name.tag``), ``default_tag`` the one a bare name means (default: the first)."""
+        its named variants (``name.tag``), ``default_tag`` the one a bare name means (default: the first);
+        ``bench``: its entry in ``toolkit bench`` (a function or its ``"module:function"``)."""
         _check_name(name, f"{self.kind} name")
 
         def decorator(obj: Callable[..., Any]) -> Callable[..., Any]:
@@ -251,7 +268,8 @@ class Registry:
                     f"({taken.source}) and by {_qualname(obj)} ({where}); rename one of them"
                 )
             else:
-                self._entries[name] = Entry(name, obj, where, tags=tags, default_tag=default_tag, kind=self.kind)
+                self._entries[name] = Entry(name, obj, where, tags=tags, default_tag=default_tag, bench=bench,
+                                            kind=self.kind)
             _set_registered_name(obj, name)
             return obj
 
@@ -260,19 +278,20 @@ class Registry:
     def declare(self, name: str, target: str, description: str, *,
                 tags: Optional[Mapping[str, Tag | Mapping[str, Any]]] = None, default_tag: Optional[str] = None,
                 availability: Optional[Callable[[], tuple[bool, str]] | str] = None, marks: tuple[str, ...] = (),
-                defaults: Optional[Mapping[str, Any]] = None) -> None:
+                defaults: Optional[Mapping[str, Any]] = None, bench: Optional[str] = None) -> None:
         """Declare a built-in plug-in without importing it: ``target`` is ``"module:attribute"``,
         imported on first use; the rest is what a lookup shows (``toolkit list``): the one-line
         ``description``, its ``tags``, ``marks`` (``trainable``, ``export``), the parameter
         ``defaults`` it shows, and an ``availability`` check that only looks at files (a function, or
-        the ``"module:attribute"`` of one in a module that imports no torch)."""
+        the ``"module:attribute"`` of one in a module that imports no torch); ``bench``: the
+        ``"module:function"`` of its entry in ``toolkit bench``, imported when the benchmark runs."""
         _check_name(name, f"{self.kind} name")
         if name in self._entries:
             raise DuplicateNameError(f"{self.kind} name {name!r} is declared twice: {self._entries[name].qualname} "
                                      f"and {target.replace(':', '.')}")
         self._entries[name] = Entry(name, None, "builtin", target=target, description=description, tags=tags,
                                     default_tag=default_tag, availability=availability, marks=tuple(marks),
-                                    defaults=defaults or {}, kind=self.kind)
+                                    defaults=defaults or {}, bench=bench, kind=self.kind)
 
     def unregister(self, name: str) -> None:
         self._entries.pop(name, None)
@@ -387,6 +406,13 @@ class Registry:
         entry = self._entries.get(base)
         return entry is not None and (tag is None or tag in entry.tags)
 
+    def in_declared_order(self) -> list[Entry]:
+        """The entries in the order they were declared or registered (the built-ins in their table's
+        order): for output whose order the table sets, such as the bench entries; iterating the
+        registry gives them by name."""
+        self.discover()
+        return list(self._entries.values())
+
     def __iter__(self) -> Iterator[Entry]:
         self.discover()
         return iter(self._entries[n] for n in sorted(self._entries))
@@ -419,7 +445,8 @@ def register_tracker(name: str, **declared: Any):
 
 
 def register_enhancer(name: str, **declared: Any):
-    """``@register_enhancer("name")``, optionally with ``tags={...}`` and ``default_tag=``."""
+    """``@register_enhancer("name")``, optionally with ``tags={...}``, ``default_tag=`` and ``bench=``
+    (its entry in ``toolkit bench enhancers``)."""
     return ENHANCERS.register(name, **declared)
 
 
