@@ -67,8 +67,11 @@ darklighter-acceptance: setup
 	done; \
 	for t in csrt nanotrack; do $$T compare $$reports --runs $${t}_ours --reference $${t}_authors --out $$A/$$t; done
 
+# pytest-xdist: one worker per core of a 2-core machine; a module stays on one worker (its fixtures
+# are module-scoped: the quick demo, the Ray cluster). TEST_WORKERS=0 runs in this process.
+TEST_WORKERS ?= 2
 test: setup
-	$(PY) -m pytest -q
+	$(PY) -m pytest -q $(if $(filter 0,$(TEST_WORKERS)),,-n $(TEST_WORKERS) --dist loadfile)
 
 clean:
 	rm -rf $(VENV) runs

@@ -7,12 +7,30 @@ being skipped.
 from __future__ import annotations
 
 import os
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
 
 REPO = Path(__file__).resolve().parents[1]
 SHARED = REPO.parent / "shared"
+
+
+@pytest.hookimpl(tryfirst=True)
+def pytest_sessionstart(session):
+    """A whole-suite run (not one file or test, not an xdist worker, not a nested pytest) first runs
+    ``tests/numba_warmup.py``, its two groups side by side, before any pytest-xdist worker starts."""
+    params = session.config.invocation_params
+    if os.environ.get("PYTEST_XDIST_WORKER") or os.environ.get("TOOLKIT_TESTS_WARMED"):
+        return
+    if any(Path(params.dir, arg.split("::")[0]).exists() for arg in params.args if not arg.startswith("-")):
+        return
+    os.environ["TOOLKIT_TESTS_WARMED"] = "1"
+    script = str(Path(__file__).with_name("numba_warmup.py"))
+    groups = [subprocess.Popen([sys.executable, script, group]) for group in ("lime", "others")]
+    if any([group.wait() != 0 for group in groups]):  # a list: wait for both
+        pytest.exit("tests/numba_warmup.py failed (its output is above)", returncode=1)
 
 
 def shared_path(*parts: str) -> Path:
