@@ -73,3 +73,16 @@ def test_atomic_writes_get_the_usual_file_mode(tmp_path):
     finally:
         io_module._UMASK = saved
         os.umask(old)
+
+
+def test_the_fast_empty_field_check_agrees_with_the_rule():
+    """``_has_empty_field`` skips the regular expression for the usual files; on any text it must say
+    what the expression says (random texts over the characters that matter)."""
+    import random
+
+    from toolkit.core.io import _EMPTY_FIELD, _has_empty_field
+
+    rng = random.Random(0)
+    for _ in range(20_000):
+        text = "".join(rng.choice("1,; \t\n.") for _ in range(rng.randint(0, 12)))
+        assert _has_empty_field(text) == bool(_EMPTY_FIELD.search(text)), repr(text)

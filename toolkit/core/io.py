@@ -98,11 +98,12 @@ def read_boxes(path: str | os.PathLike, columns: int = 4) -> np.ndarray:
         text = raw.decode("utf-8-sig")
     except UnicodeDecodeError:
         raise ToolkitError("not a text file (not UTF-8)", path) from None
-    text = text.replace("\r\n", "\n").replace("\r", "\n")  # CR-only files (old Mac tools) count lines too
+    if "\r" in text:  # CR-only files (old Mac tools) count lines too
+        text = text.replace("\r\n", "\n").replace("\r", "\n")
     normalised = text.translate(_SEPARATORS)
     if not normalised.strip():
         return np.zeros((0, columns), dtype=np.float64)
-    if _EMPTY_FIELD.search(text) or not normalised.isascii():
+    if _has_empty_field(text) or not normalised.isascii():
         _raise_first_bad_line(path, text, columns)
     try:
         with warnings.catch_warnings():
@@ -116,6 +117,16 @@ def read_boxes(path: str | os.PathLike, columns: int = 4) -> np.ndarray:
         pass
     _raise_first_bad_line(path, text, columns)
     raise AssertionError("unreachable")  # pragma: no cover
+
+
+def _has_empty_field(text: str) -> bool:
+    """Whether a line starts with a separator or holds two in a row, blanks aside: what ``_EMPTY_FIELD``
+    finds, on the bytes with numpy (the regular expression alone took longer than parsing the file)."""
+    chars = np.frombuffer(text.encode(), np.uint8)
+    visible = chars[(chars != ord(" ")) & (chars != ord("\t"))]
+    separator = (visible == ord(",")) | (visible == ord(";"))
+    line_start = np.concatenate(([True], visible[:-1] == ord("\n")))
+    return bool((separator & line_start).any() or (separator[1:] & separator[:-1]).any())
 
 
 def _raise_first_bad_line(path: Path, text: str, columns: int) -> None:
