@@ -13,13 +13,13 @@ and is declared in its registry row, so this module names no enhancer.
 from __future__ import annotations
 
 import tempfile
-import time
 from pathlib import Path
 
 import numpy as np
 
 from datasets.base import Dataset, Sequence
 from toolkit.core.paths import SHARED_DATA
+from toolkit.core.timing import best_seconds
 from toolkit.evaluation import reference
 from toolkit.evaluation.conventions import get_convention
 from toolkit.core.io import atomic_write_text, format_boxes
@@ -58,12 +58,8 @@ def _numba_layer_started() -> bool:
 
 
 def _time(fn, repeat: int = 3) -> float:
-    best = float("inf")
-    for _ in range(repeat):
-        start = time.perf_counter()
-        fn()
-        best = min(best, time.perf_counter() - start)
-    return best
+    """Best of ``repeat`` calls in seconds; every caller here has run ``fn`` once already."""
+    return best_seconds(fn, repeat, warm_up=False)
 
 
 def bench_eval(sequences: int = 135, frames: int = 930, runs: int = 5) -> int:

@@ -11,16 +11,23 @@ from statistics import median
 from typing import Callable
 
 
-def best_ms(fn: Callable[[], object], repeat: int) -> float:
-    """Milliseconds of the fastest of ``repeat`` calls of ``fn`` after one warm-up call: on a shared
-    machine the minimum is the stable figure (other jobs only ever add time)."""
-    fn()
+def best_seconds(fn: Callable[[], object], repeat: int, warm_up: bool = True) -> float:
+    """Seconds of the fastest of ``repeat`` calls of ``fn``, after one untimed call unless the caller
+    has warmed it up already: on a shared machine the minimum is the stable figure (other jobs only
+    ever add time)."""
+    if warm_up:
+        fn()
     best = float("inf")
     for _ in range(repeat):
         start = time.perf_counter()
         fn()
         best = min(best, time.perf_counter() - start)
-    return best * 1000
+    return best
+
+
+def best_ms(fn: Callable[[], object], repeat: int) -> float:
+    """:func:`best_seconds` in milliseconds, after a warm-up call."""
+    return best_seconds(fn, repeat) * 1000
 
 
 def matmul_gflops(size: int = 2048, repeat: int = 5) -> float:

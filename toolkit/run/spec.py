@@ -13,11 +13,12 @@ from dataclasses import dataclass, field
 from typing import Optional
 
 from toolkit.core.errors import ToolkitError
-from toolkit.core.registry import create_enhancer, create_tracker
+from toolkit.core.registry import FILE_PARAMETERS, create_enhancer, create_tracker
 
 MODES = ("patch", "roi", "frame")
-#: plug-in parameters that name files or folders: recorded by content, shipped by content to Ray tasks
-FILE_PARAMS = ("weights", "onnx_model")
+#: plug-in parameters that name files or folders (the registry's list): recorded by content in
+#: run.json, shipped by content to Ray tasks
+FILE_PARAMS = FILE_PARAMETERS
 ROI_SCALE = 4.0  # window side = k·sqrt(w·h); k = 4 is close to the search area of Siamese trackers
 
 
