@@ -55,10 +55,17 @@ def bilinear_taps(in_size: int, out_size: int) -> tuple[np.ndarray, ...]:
     return i0, i1, np.float32(1) - w1, w1
 
 
-@numba.njit(cache=True, parallel=True, nogil=True)
-def _apply_upsampling(steps, bgr, maps, r0, r1, rw0, rw1, c0, c1, cw0, cw1, out, quantize):
-    # h×w×K low-resolution maps blended per pixel as torch's bilinear (rows first), then the model's
-    # ``steps(v, pixel_maps, bgr_channel)`` on each channel, clamped; ``quantize``: ×255, rounded
+@numba.njit(inline="always")
+def upsample_and_iterate(steps, bgr, maps, rows, cols, out, quantize):
+    """The body of a model's upsampling kernel, inlined into it: h×w×K low-resolution ``maps``
+    blended per pixel as torch's bilinear (rows first, ``rows``/``cols`` from :func:`bilinear_taps`),
+    then ``steps(v, pixel_maps, bgr_channel)`` on each channel, clamped; ``quantize``: ×255, rounded.
+
+    Each model wraps it in its own ``@numba.njit(cache=True, parallel=True)`` function naming its
+    ``steps`` (:func:`apply_upsampled_maps` takes that wrapper): numba never caches a function that
+    takes a function as an argument, so one shared kernel recompiled in every process (≈ 2.7 s)."""
+    r0, r1, rw0, rw1 = rows
+    c0, c1, cw0, cw1 = cols
     for i in numba.prange(bgr.shape[0]):
         row = np.empty((maps.shape[1], maps.shape[2]), np.float32)
         pixel = np.empty(maps.shape[2], np.float32)
@@ -74,15 +81,16 @@ def _apply_upsampling(steps, bgr, maps, r0, r1, rw0, rw1, c0, c1, cw0, cw1, out,
                 out[i, j, c] = np.rint(v * np.float32(255)) if quantize else v
 
 
-def apply_upsampled_maps(steps, bgr: np.ndarray, maps: tuple, out: np.ndarray) -> np.ndarray:
+def apply_upsampled_maps(kernel, bgr: np.ndarray, maps: tuple, out: np.ndarray) -> np.ndarray:
     """A model's iteration on uint8 BGR ``bgr`` with its low-resolution ``maps`` (1×K_i×h×w tensors)
     upsampled bilinearly on the fly, clamped to [0, 1]; into ``out`` (H×W×3 BGR: uint8 ×255 rounded,
-    or float32). ``steps(v, pixel_maps, c)`` is the model's numba iteration of one value of BGR
-    channel ``c`` given the ΣK_i map values at its pixel. Equals ``upsample_maps`` + ``apply_maps`` up
-    to float rounding."""
+    or float32). ``kernel(bgr, maps, rows, cols, out, quantize)`` is the model's cached numba
+    function calling :func:`upsample_and_iterate` with its iteration of one value of BGR channel
+    ``c`` given the ΣK_i map values at its pixel. Equals ``upsample_maps`` + ``apply_maps`` up to
+    float rounding."""
     small = np.ascontiguousarray(torch.cat([m[0] for m in maps], 0).permute(1, 2, 0).cpu().numpy(), np.float32)
-    _apply_upsampling(steps, bgr, small, *bilinear_taps(small.shape[0], bgr.shape[0]),
-                      *bilinear_taps(small.shape[1], bgr.shape[1]), out, out.dtype == np.uint8)
+    kernel(bgr, small, bilinear_taps(small.shape[0], bgr.shape[0]), bilinear_taps(small.shape[1], bgr.shape[1]),
+           out, out.dtype == np.uint8)
     return out
 
 

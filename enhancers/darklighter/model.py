@@ -15,7 +15,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from enhancers.learned import apply_upsampled_maps
+from enhancers.learned import apply_upsampled_maps, upsample_and_iterate
 
 ITERATIONS = 8
 
@@ -38,6 +38,11 @@ def _pixel_steps(v, maps, channel):  # maps: 8 gains then 8 noise values at the 
     for k in range(half):
         v = (v - maps[half + k]) * maps[k]
     return v
+
+
+@numba.njit(cache=True, parallel=True, nogil=True)
+def _upsampled_steps(bgr, maps, rows, cols, out, quantize):  # cached: see upsample_and_iterate
+    upsample_and_iterate(_pixel_steps, bgr, maps, rows, cols, out, quantize)
 
 
 class MENet(nn.Module):
@@ -103,7 +108,7 @@ class MENet(nn.Module):
         """The eight steps on uint8 BGR ``bgr`` with low-resolution ``(gains, noise)`` upsampled
         bilinearly on the fly, clamped to [0, 1]; into ``out`` (H×W×3 BGR: uint8 ×255 rounded, or
         float32). Equals ``upsample_maps`` + ``apply_maps`` up to float rounding."""
-        return apply_upsampled_maps(_pixel_steps, bgr, maps, out)
+        return apply_upsampled_maps(_upsampled_steps, bgr, maps, out)
 
     def forward(self, x: torch.Tensor):
         """(enhanced image, gain maps, noise maps); the image is not clamped, as the authors'."""

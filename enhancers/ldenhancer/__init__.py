@@ -32,7 +32,7 @@ from enhancers import TRACKING_MAP_SIZE
 from enhancers.base import Enhancer
 from enhancers.ldenhancer.fast import FastCurves
 from enhancers.ldenhancer.model import CURVE_STEPS, LDEnhancerNet, pad
-from enhancers.learned import apply_upsampled_maps
+from enhancers.learned import apply_upsampled_maps, upsample_and_iterate
 from toolkit.core.errors import ToolkitError
 from toolkit.core.registry import ENHANCERS, register_enhancer
 from toolkit.core.weights import load_weights
@@ -47,6 +47,11 @@ def _pixel_steps(v, curves, channel):  # curves: 12 values at the pixel, step i'
     for k in range(channel, curves.shape[0], 3):
         v = v + curves[k] * (v * v - v)
     return v
+
+
+@numba.njit(cache=True, parallel=True, nogil=True)
+def _upsampled_steps(bgr, maps, rows, cols, out, quantize):  # cached: see upsample_and_iterate
+    upsample_and_iterate(_pixel_steps, bgr, maps, rows, cols, out, quantize)
 
 
 @register_enhancer("ldenhancer")
@@ -118,7 +123,7 @@ class LDEnhancer(Enhancer):
         x = torch.from_numpy(np.ascontiguousarray(bgr)).permute(2, 0, 1)[None].to(self.device, torch.float32) / 255.0
         if torch.device(self.device).type == "cpu" and self.map_scale(*bgr.shape[:2]) < 1.0:
             a, _ = self.bounded_curves(x)  # the steps with the maps upsampled per pixel (never materialised)
-            return apply_upsampled_maps(_pixel_steps, bgr, (a,), np.empty_like(bgr))
+            return apply_upsampled_maps(_upsampled_steps, bgr, (a,), np.empty_like(bgr))
         with torch.inference_mode():
             out = self._enhanced(x)[0].mul_(255.0).round_().to(torch.uint8)
         return np.ascontiguousarray(out.permute(1, 2, 0).cpu().numpy())

@@ -34,7 +34,7 @@ import numpy as np
 import torch
 
 from enhancers.base import Enhancer
-from enhancers.learned import apply_upsampled_maps
+from enhancers.learned import apply_upsampled_maps, upsample_and_iterate
 from enhancers.sct.fast import FastSCT, onednn_available
 from enhancers.sct.model import CORE, CURVE_STEPS, MACS, PAD, SCTNet, curve, maps_out, relative_position_index
 from toolkit.core.errors import ToolkitError
@@ -77,6 +77,11 @@ def _curve_steps(v, pixel, c):
         v = v + n
         v = v + r * (v * v - v)
     return v
+
+
+@numba.njit(cache=True, parallel=True, nogil=True)
+def _upsampled_steps(bgr, maps, rows, cols, out, quantize):  # cached: see upsample_and_iterate
+    upsample_and_iterate(_curve_steps, bgr, maps, rows, cols, out, quantize)
 
 
 @register_enhancer("sct")
@@ -149,7 +154,7 @@ class SCT(Enhancer):
             if self.channel_order == "rgb":  # the maps of the network's R, G, B inputs, to B, G, R
                 maps = maps[:, [2, 1, 0, 5, 4, 3]]
             # resize back and the 8 steps fused per pixel (numba), clamped and rounded
-            return apply_upsampled_maps(_curve_steps, np.ascontiguousarray(bgr), (maps,), np.empty_like(bgr))
+            return apply_upsampled_maps(_upsampled_steps, np.ascontiguousarray(bgr), (maps,), np.empty_like(bgr))
         out = self.network_output(x).clamp(0, 1).mul(255.)
         if self.channel_order == "rgb":
             out = out.flip(1)

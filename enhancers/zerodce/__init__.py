@@ -17,7 +17,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from enhancers.learned import LearnedEnhancer, apply_upsampled_maps
+from enhancers.learned import LearnedEnhancer, apply_upsampled_maps, upsample_and_iterate
 from toolkit.core.registry import register_enhancer
 
 ITERATIONS = 8
@@ -28,6 +28,11 @@ def _pixel_steps(v, curves, channel):  # curves: 24 values at the pixel, iterati
     for k in range(2 - channel, curves.shape[0], 3):  # BGR channel c is RGB channel 2 − c
         v = v + curves[k] * (v * v - v)
     return v
+
+
+@numba.njit(cache=True, parallel=True, nogil=True)
+def _upsampled_steps(bgr, maps, rows, cols, out, quantize):  # cached: see upsample_and_iterate
+    upsample_and_iterate(_pixel_steps, bgr, maps, rows, cols, out, quantize)
 
 
 class DCENet(nn.Module):
@@ -79,7 +84,7 @@ class DCENet(nn.Module):
         """The eight curve steps on uint8 BGR ``bgr`` with low-resolution curve maps upsampled
         bilinearly on the fly, clamped to [0, 1]; into ``out`` (H×W×3 BGR: uint8 ×255 rounded, or
         float32). Equals ``upsample_maps`` + ``apply_maps`` up to float rounding."""
-        return apply_upsampled_maps(_pixel_steps, bgr, maps, out)
+        return apply_upsampled_maps(_upsampled_steps, bgr, maps, out)
 
     def forward(self, x: torch.Tensor):
         """(image after 4 iterations, final image, curve maps), as the authors' forward; not clamped."""
