@@ -1,4 +1,5 @@
-"""``synthdark``: structure, attributes, determinism, day/night twins, and the day→night gap a tracker shows on it."""
+"""``synthdark``: structure, attributes, determinism and day/night twins (the day→night gap a tracker
+shows on them is checked on the quick demo's runs, ``tests/toolkit/test_demo.py``)."""
 
 from __future__ import annotations
 
@@ -10,14 +11,7 @@ import pytest
 from datasets.camera import frame_statistics
 from datasets.synthdark import FRAME_SIZE, RECIPES, make_geometry, render_twins
 from toolkit.core.errors import ToolkitError
-from toolkit.evaluation.report import evaluate
 from toolkit.core.registry import create_dataset
-from toolkit.demo import QUICK_SEQUENCES
-from toolkit.run import RunSpec, run
-
-# the quick demo's car with IV and person (211 frames per twin), whose renders the demo's test shares
-# through the session's cache; CSRT's gap on them is ~0.14 (results/synthdark/quick)
-GAP_SEQUENCES = list(QUICK_SEQUENCES)
 
 
 @pytest.fixture(scope="module")
@@ -70,16 +64,6 @@ def test_iv_sequences_change_illumination(twins):
     seq = night["car09"]  # IV: the light rises by ≥ 2.5× during the sequence
     first, last = (frame_statistics(seq.load_frame(k)).mean for k in (0, len(seq) - 1))
     assert max(first, last) / min(first, last) > 1.8
-
-
-def test_day_to_night_gap_for_csrt(twins, tmp_path):
-    night, day = (d.select(GAP_SEQUENCES) for d in twins)
-    scores = {}
-    for dataset in (night, day):
-        run(dataset, [RunSpec("csrt", "identity")], tmp_path, workers=2, progress=False)
-        report = evaluate(dataset, tmp_path / dataset.name)
-        scores[dataset.name] = report["runs"]["csrt_identity"]["overall"]["success_auc"]
-    assert scores["synthdark"] < scores["synthdark_day"] - 0.1, scores
 
 
 def test_training_frames_refuse_the_benchmark_seed(tmp_path):

@@ -36,13 +36,15 @@ def authors_output(name: str, bgr: np.ndarray) -> np.ndarray:
 @pytest.fixture(scope="module")
 def night_images(tmp_path_factory) -> dict:
     """Odd sizes above and below the 320 px tracking bound, cut from real UAVDark135 night frames, and
-    a whole 1920×1080 frame; written losslessly so the command reads the same pixels."""
+    a whole frame halved to 960×540 (a quarter of 1080p's time; no path of the command depends on
+    the size beyond the bound); written losslessly so the command reads the same pixels."""
     folder = tmp_path_factory.mktemp("night")
     frames = shared_path("data", "uavdark135_person11")
     big = cv2.imread(str(frames / "00001.jpg"))
     other = cv2.imread(str(frames / "00235.jpg"))
     images = {"181x333": big[400:581, 700:1033], "300x211": other[500:800, 900:1111],
-              "97x131": big[600:697, 1000:1131], "1080x1920": big}
+              "97x131": big[600:697, 1000:1131],
+              "540x960": cv2.resize(big, (960, 540), interpolation=cv2.INTER_AREA)}
     for stem, image in images.items():
         cv2.imwrite(str(folder / f"{stem}.png"), image)
     return {"folder": folder, "images": images}

@@ -1,5 +1,10 @@
 """Regression: ``toolkit demo --quick`` reproduces the committed ``results/synthdark/quick/report.json``.
 
+The suite runs the quick demo with the enhancers DarkLighter and LIME (and the identity baseline) on
+all its trackers and checks those runs, their gains and gaps, against the committed report: Zero-DCE
+adds a third of the demo's time (its maps are the grid's most expensive) and no pipeline path that
+DarkLighter does not take; its numbers are pinned by its goldens and ``test_enhance_full_resolution``.
+
 The comparison is ``toolkit eval --check --no-curves`` with an absolute tolerance of 0.05 on every
 score (overall, per attribute, per sequence) and gap fraction, 5 points on percentages. On one machine the demo is bit-for-bit repeatable; across CPUs the learned
 enhancers' convolutions may round differently (other SIMD paths), which can flip a few uint8 pixels of
@@ -9,6 +14,7 @@ really changed moves its runs by far more (the second test).
 
 from __future__ import annotations
 
+import json
 import shutil
 from pathlib import Path
 
@@ -23,29 +29,46 @@ from toolkit.run import RunSpec, run
 REPO = Path(__file__).resolve().parents[2]
 EXPECTED = REPO / "results" / "synthdark" / "quick" / "report.json"
 TOLERANCE = 0.05
+ENHANCERS = ["darklighter", "lime"]
 
 
 @pytest.fixture(scope="module")
 def quick(tmp_path_factory):
     root = tmp_path_factory.mktemp("demo")
-    report = demo(results=root / "runs", out=root / "out", quick=True, workers=2, progress=False)
+    report = demo(results=root / "runs", out=root / "out", quick=True, workers=2, progress=False,
+                  enhancers=ENHANCERS)
+    expected = json.loads(EXPECTED.read_text())
+    kept = set(report["runs"])
+    assert kept and kept < set(expected["runs"])
+    expected["runs"] = {name: entry for name, entry in expected["runs"].items() if name in kept}
+    expected["gains"] = [row for row in expected["gains"] if row["run"] in kept]
+    (root / "expected.json").write_text(json.dumps(expected))
     return root, report
 
 
-def check(runs: Path, day_report: Path, out: Path) -> int:
+def check(root: Path, runs: Path, day_report: Path, out: Path) -> int:
     return main(["eval", "--dataset", "synthdark", "--sequences", ",".join(QUICK_SEQUENCES),
                  "--results", str(runs), "--day-report", str(day_report), "--out", str(out),
-                 "--check", str(EXPECTED), "--tol", str(TOLERANCE), "--no-curves"])
+                 "--check", str(root / "expected.json"), "--tol", str(TOLERANCE), "--no-curves"])
 
 
 def test_quick_demo_matches_the_stored_report(quick):
     root, report = quick
-    assert EXPECTED.is_file()
+    assert sorted({run["enhancer"] for run in report["runs"].values()}) == ["darklighter", "identity", "lime"]
+    assert sorted({run["tracker"] for run in report["runs"].values()}) == ["csrt", "kcf", "nanotrack"]
     for name, entry in report["runs"].items():
         assert "gap_recovered" in entry, name
     assert "gap_recovered_success" in (root / "out" / "gains.md").read_text().splitlines()[0]
     assert (root / "out" / "plots" / "success_ALL.png").is_file()
-    assert check(root / "runs" / "synthdark", root / "out" / "day" / "report.json", root / "check") == 0
+    assert check(root, root / "runs" / "synthdark", root / "out" / "day" / "report.json", root / "check") == 0
+
+
+def test_synthdark_night_is_harder_than_its_day_twins(quick):
+    """The benchmark's point: CSRT alone loses over 0.1 success AUC from the day twins to the night."""
+    root, report = quick
+    day = json.loads((root / "out" / "day" / "report.json").read_text())
+    night_auc = report["runs"]["csrt_identity"]["overall"]["success_auc"]
+    assert night_auc < day["runs"]["csrt_identity"]["overall"]["success_auc"] - 0.1
 
 
 def test_check_fails_for_an_altered_enhancer(quick, tmp_path, monkeypatch, capsys):
@@ -60,7 +83,7 @@ def test_check_fails_for_an_altered_enhancer(quick, tmp_path, monkeypatch, capsy
     night = create_dataset("synthdark").select(list(QUICK_SEQUENCES))
     run(night, [RunSpec("csrt", "darklighter", mode="frame")], runs, workers=1, progress=False)
     capsys.readouterr()
-    assert check(runs / "synthdark", root / "out" / "day" / "report.json", tmp_path / "check") == 1
+    assert check(root, runs / "synthdark", root / "out" / "day" / "report.json", tmp_path / "check") == 1
     out = capsys.readouterr().out
     assert "check FAILED" in out and "/runs/csrt_darklighter/" in out
     assert "/runs/csrt_identity/" not in out
