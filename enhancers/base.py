@@ -12,6 +12,7 @@ from typing import Any
 
 import numpy as np
 
+from toolkit.core.cores import threads_for_idle_cores
 from toolkit.core.errors import ToolkitError
 from toolkit.core.params import Range
 
@@ -44,8 +45,10 @@ class Enhancer:
         return getattr(type(self), "registered_name", type(self).__name__.lower())
 
     def __call__(self, bgr: np.ndarray) -> np.ndarray:
+        """``enhance`` on a checked image, on no more threads than the machine has idle cores."""
         check_bgr_image(bgr)
-        out = self.enhance(bgr)
+        with threads_for_idle_cores():
+            out = self.enhance(bgr)
         if out.shape != bgr.shape or out.dtype != np.uint8:
             raise AssertionError(
                 f"enhancer {self.name} returned {out.dtype} {out.shape} for uint8 {bgr.shape}"

@@ -93,3 +93,19 @@ def standin_weights(plugin: str, name: str, script: Path, *args: str) -> str:
         subprocess.run([sys.executable, str(script), str(tmp), *args], check=True, capture_output=True)
         os.replace(tmp, path)  # atomic: the file appears whole or not at all
     return str(path)
+
+
+def print_shared_cores(name: str, enhancer, image: np.ndarray, threads: tuple[int, ...]) -> None:
+    """The enhancer on ``image`` on shared cores (:func:`toolkit.core.timing.contention_lines`): 1
+    thread, the most of ``threads`` forced (its ``enhance`` alone) and adapted (``enhancer(image)``,
+    as every command calls it), quiet and beside one and two busy processes. Nothing unless
+    ``threads`` holds a count above 1 that this machine has."""
+    from toolkit.core.timing import contention_lines
+
+    most = min(max(threads), os.cpu_count() or 1)
+    if most < 2:
+        return
+    h, w = image.shape[:2]
+    print(f"  {name} {w}×{h} on shared cores (median of 8 calls; adapted: fewer threads while cores are taken):")
+    for line in contention_lines(lambda: enhancer(image), lambda: enhancer.enhance(image), threads=most):
+        print(line)

@@ -27,6 +27,7 @@ import torch
 from torch import nn
 
 from toolkit.core.cache import cache_dir
+from toolkit.core.cores import onnxruntime_options
 from toolkit.core.errors import ToolkitError
 from toolkit.core.io import atomic_write_bytes
 
@@ -106,9 +107,7 @@ class OnnxRuntimeMaps:
         path = Path(model_path) if model_path else cached_model(enhancer)
         if not path.is_file():
             raise ToolkitError("ONNX model not found", path)
-        options = ort.SessionOptions()
-        options.intra_op_num_threads = torch.get_num_threads()
-        options.inter_op_num_threads = 1
+        options = onnxruntime_options(torch.get_num_threads())
         providers = ["CPUExecutionProvider"]
         if str(enhancer.device).startswith("cuda") and "CUDAExecutionProvider" in ort.get_available_providers():
             providers.insert(0, "CUDAExecutionProvider")

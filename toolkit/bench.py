@@ -243,6 +243,7 @@ def bench_lime(repeat: int = 5) -> int:
     import cv2
     import numba
 
+    from enhancers.bench_helpers import print_shared_cores
     from enhancers.lime import LIME, measure
 
     shared = SHARED_DATA
@@ -293,6 +294,7 @@ def bench_lime(repeat: int = 5) -> int:
               f"{accuracy.iterations:2d} iterations   rel. error {accuracy.relative_error:.1e} "
               f"(guaranteed ≤ {accuracy.guaranteed:.1e})"
               f"{one}{ratio}")
+    print_shared_cores("lime", enhancer, cv2.resize(day, (287, 287), interpolation=cv2.INTER_AREA), (1, 2))
     print("  relative error on every LIME image (long side 512) and night crops:")
     cases = {p.stem: cv2.imread(str(p)) for p in sorted(lime_dir.glob("*.png"), key=lambda p: int(p.stem))}
     cases = {k: cv2.resize(v, None, fx=512 / max(v.shape[:2]), fy=512 / max(v.shape[:2]),

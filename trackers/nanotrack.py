@@ -32,8 +32,9 @@ from typing import Optional
 
 import numpy as np
 
-from toolkit.core.paths import SHARED_REFERENCE
+from toolkit.core.cores import onnxruntime_options
 from toolkit.core.errors import ToolkitError
+from toolkit.core.paths import SHARED_REFERENCE
 from toolkit.core.registry import TRACKERS, register_tracker
 from toolkit.core.weights import WEIGHTS_ENV, find_weights
 from trackers.siamese import SiameseConfig, SiameseTracker, hanning_window, softmax_foreground
@@ -118,9 +119,8 @@ class NanoTrack(SiameseTracker):
         from trackers.models.onnx_shapes import free_spatial_dims
 
         self.preset, self.config, self.weights = preset, PRESETS[preset], str(folder)
-        options = ort.SessionOptions()
-        # one thread: the runner parallelises over sequences, and ORT's spinning pool only costs on 2 cores
-        options.intra_op_num_threads = threads
+        # one thread by default: the runner parallelises over sequences
+        options = onnxruntime_options(threads)
         providers = ["CPUExecutionProvider"]
         try:
             backbone_bytes = (folder / BACKBONE).read_bytes()

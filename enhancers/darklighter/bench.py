@@ -11,7 +11,7 @@ import os
 
 import numpy as np
 
-from enhancers.bench_helpers import BENCH_SIZES, dark_images, max_map_diff
+from enhancers.bench_helpers import BENCH_SIZES, dark_images, max_map_diff, print_shared_cores
 from toolkit.core.timing import best_ms, matmul_gflops, thread_count
 
 #: multiply-adds of ME-Net ×2 (FLOP), biases excluded: the faithful network's, so pruning shows as a higher share
@@ -82,5 +82,6 @@ def print_bench(threads: tuple[int, ...], repeat: int) -> bool:
             print(line)
     torch.set_num_threads(saved_threads)
     numba.set_num_threads(saved_numba)
+    print_shared_cores("darklighter fast", fast, images[(287, 287)], threads)
     print(f"  max |fast − plain| over the E/N maps at 127², 255², 287²: {worst:.1e} (limit 1e-5)")
     return same and worst <= MAP_LIMIT

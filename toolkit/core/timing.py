@@ -1,4 +1,5 @@
-"""Timing for the speed benchmarks: the best of several calls, and the machine's fp32 matmul peak.
+"""Timing for the speed benchmarks: the best of several calls, the machine's fp32 matmul peak, and
+one call's time on shared cores (beside busy processes).
 
 Plug-ins' bench entries (``toolkit bench enhancers``) and the toolkit's own benchmarks share these,
 so every entry measures the same way; torch is imported only when the peak is measured.
@@ -7,8 +8,9 @@ so every entry measures the same way; torch is imported only when the peak is me
 from __future__ import annotations
 
 import time
+from contextlib import contextmanager
 from statistics import median
-from typing import Callable
+from typing import Callable, Iterator
 
 
 def best_seconds(fn: Callable[[], object], repeat: int, warm_up: bool = True) -> float:
@@ -48,3 +50,63 @@ def matmul_gflops(size: int = 2048, repeat: int = 5) -> float:
 def thread_count(n: int) -> str:
     """``"1 thread"``, ``"2 threads"``: how the bench lines name a thread count."""
     return f"{n} thread{'s' if n > 1 else ''}"
+
+
+@contextmanager
+def busy_processes(count: int) -> Iterator[None]:
+    """``count`` processes spinning on a core each for the duration of the block (a shared machine)."""
+    import subprocess
+    import sys
+
+    spinners = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(count)]
+    try:
+        time.sleep(0.3 if count else 0)  # let them start spinning
+        yield
+    finally:
+        for spinner in spinners:
+            spinner.kill()
+        for spinner in spinners:
+            spinner.wait()
+
+
+def contention_lines(adapted: Callable[[], object], forced: Callable[[], object], calls: int = 8,
+                     threads: int = 2) -> list[str]:
+    """Bench lines of one call on shared cores: median ms on 1 thread, on ``threads`` threads forced
+    (``forced``, the kernels alone) and on ``threads`` threads as a user's call runs them
+    (``adapted``: :func:`toolkit.core.cores.threads_for_idle_cores` first), quiet and beside one and
+    two busy processes. Medians, not minima: under contention the best call is the one the scheduler
+    happened to leave alone. Each condition's three counts are measured interleaved."""
+    import sys
+
+    pools = [(m.get_num_threads, m.set_num_threads) for m in (sys.modules.get("torch"), sys.modules.get("numba"))
+             if m is not None]
+    saved = [get() for get, _ in pools]
+
+    def timed(fn, n):
+        for _, set_ in pools:
+            set_(n)
+        start = time.perf_counter()
+        fn()
+        return (time.perf_counter() - start) * 1000
+
+    cases = ((1, forced), (threads, forced), (threads, adapted))
+    lines, quiet = [], None
+    try:
+        for count in (0, 1, 2):
+            with busy_processes(count):
+                for n, fn in cases:
+                    timed(fn, n)
+                samples = [[timed(fn, n) for n, fn in cases] for _ in range(calls)]
+            ms = [median(column) for column in zip(*samples)]
+            quiet = quiet or ms
+            label = "quiet" if count == 0 else f"{count} busy process{'es' if count > 1 else ''}"
+            line = (f"    {label:<18} 1 thread {ms[0]:7.1f} ms   {threads} forced {ms[1]:7.1f} ms   "
+                    f"{threads} adapted {ms[2]:7.1f} ms")
+            if count:
+                line += (f"   adapted ÷ 1 thread {ms[2] / ms[0]:4.2f}, ÷ quiet {threads} threads "
+                         f"{ms[2] / quiet[2]:4.2f}")
+            lines.append(line)
+    finally:
+        for (_, set_), count in zip(pools, saved):
+            set_(count)
+    return lines

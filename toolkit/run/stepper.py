@@ -17,6 +17,7 @@ from typing import Callable, Optional
 import numpy as np
 
 from datasets.base import Sequence
+from toolkit.core.cores import threads_for_idle_cores
 from toolkit.core.errors import ToolkitError
 from toolkit.run.spec import ROI_SCALE, RunSpec, build_plugins, enhancer_key
 from trackers.base import check_init_box
@@ -47,7 +48,8 @@ class TimedEnhancer:
     def enhance_tensor(self, tensor):
         start = time.perf_counter()
         try:
-            return self.enhancer.enhance_tensor(tensor)
+            with threads_for_idle_cores():  # as Enhancer.__call__ does for uint8 images
+                return self.enhancer.enhance_tensor(tensor)
         finally:
             self.seconds += time.perf_counter() - start
 
