@@ -161,12 +161,11 @@ def _our_scores(report: dict) -> dict:
 def bench_eval(sequences: int = 135, frames: int = 930, runs: int = 5, repeat: int = 3) -> int:
     """The numba kernels against pysot's per-threshold loops on the same arrays, then the whole
     evaluation from files (:func:`pysot_whole_evaluation` against ``load_uavdark135`` + ``evaluate``
-    + writing ``report.json``), each best of ``repeat`` in this process, with the machine's fp32
-    matmul peak and load so figures from two machines compare. 0 when every number is identical."""
+    + writing ``report.json``), each best of ``repeat`` in this process (``toolkit bench`` prints the
+    machine's line first). 0 when every number is identical."""
     import os
 
     from datasets.uavdark import load_uavdark135
-    from toolkit.core.timing import matmul_gflops
     from toolkit.evaluation.report import evaluate, save_report
 
     gts, outs = synthetic_results(sequences, frames, runs)
@@ -182,8 +181,6 @@ def bench_eval(sequences: int = 135, frames: int = 930, runs: int = 5, repeat: i
             return [(reference.success_curve(g, o), reference.precision_curve(g, o),
                      reference.norm_precision_curve(g, o)) for g, o in pairs]
 
-    print(f"machine: fp32 matmul peak {matmul_gflops(repeat=3):.0f} GFLOP/s (torch.mm 2048², torch's threads), "
-          f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} CPUs")
     numba_curves()  # compile (or load the cached kernels) outside the timing
     a, b = numba_curves(), numpy_curves()
     identical = all(np.array_equal(x, y) for pa, pb in zip(a, b) for x, y in zip(pa, pb))

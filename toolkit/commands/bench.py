@@ -1,4 +1,5 @@
-"""``toolkit bench``: the speed benchmarks, each against a baseline in the same run."""
+"""``toolkit bench``: the speed benchmarks, each against a baseline in the same run, after one line
+describing the machine (CPU, cores, load, fp32 matmul peak) so that two machines' figures compare."""
 
 from __future__ import annotations
 
@@ -37,7 +38,9 @@ def add_arguments(sub) -> None:
 
 def run(args) -> int:
     from toolkit import bench
+    from toolkit.core.timing import machine_line
 
+    print(machine_line(), flush=True)
     if args.target == "enhancers":
         return bench.bench_enhancers()
     if args.target == "lime":

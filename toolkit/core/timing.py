@@ -110,3 +110,38 @@ def contention_lines(adapted: Callable[[], object], forced: Callable[[], object]
         for (_, set_), count in zip(pools, saved):
             set_(count)
     return lines
+
+
+def cpu_model() -> str:
+    """The CPU's model name as the kernel reports it (``/proc/cpuinfo``), else the platform's."""
+    import platform
+
+    try:
+        with open("/proc/cpuinfo") as f:
+            for line in f:
+                if line.startswith("model name"):
+                    return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine()
+
+
+def machine_line() -> str:
+    """What every ``toolkit bench`` prints first, so that figures from two machines can be compared:
+    the CPU, its logical cores, the load average, and the fp32 matmul peak on 1 thread and on all."""
+    import os
+
+    import torch
+
+    cores = os.cpu_count() or 1
+    saved = torch.get_num_threads()
+    try:
+        torch.set_num_threads(1)
+        one = matmul_gflops()
+        torch.set_num_threads(cores)
+        every = matmul_gflops() if cores > 1 else one
+    finally:
+        torch.set_num_threads(saved)
+    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
+    peak = f"{one:.0f} GFLOP/s on 1 thread" + (f", {every:.0f} on {cores}" if cores > 1 else "")
+    return f"machine: {cpu_model()}, {cores} logical CPUs, load average {load:.2f}; fp32 matmul peak (torch.mm 2048²) {peak}"
