@@ -3,9 +3,11 @@
 Runs trackers {csrt, kcf} (plus ``nanotrack`` / ``siamapn`` when their weights are found) × every
 runnable enhancer of {identity, darklighter, lime, zerodce} on the night twins, and each tracker
 alone on the day twins; evaluates both (pysot convention); adds the day→night gap each enhancer
-recovers; writes ``report.json``, the tables and the plots to ``OUT`` (default
-``results/synthdark``, or ``results/synthdark/quick`` with ``--quick``), prints the gain table and
-ends with the results site ``OUT/site/index.html`` (``toolkit report``). Trackers that crop their
+recovers; writes ``report.json``, the tables and the plots to ``OUT`` (default ``runs/demo``, or
+``runs/demo/quick`` with ``--quick``: outside the tracked files), prints the gain table, checks the
+scores against the committed report of the same grid (``results/synthdark[/quick]/report.json``,
+:func:`check_against_stored`) and ends with the results site ``OUT/site/index.html`` (``toolkit
+report``). ``--out results/synthdark`` refreshes the committed report itself. Trackers that crop their
 own patches get the enhancer on the patches (``patch``, the paper's placement); the OpenCV
 trackers get whole enhanced frames (``frame``: no seam in their search window; one enhancement per
 frame serves both).
@@ -21,7 +23,7 @@ import time
 from pathlib import Path
 from typing import Optional
 
-from toolkit.evaluation.report import add_gap_recovered, evaluate, save_report
+from toolkit.evaluation.report import add_gap_recovered, compare_reports, evaluate, save_report
 from toolkit.evaluation.tables import to_markdown, write_tables
 from toolkit.plots import plot_report
 from toolkit.core.errors import ToolkitError
@@ -36,7 +38,13 @@ DEMO_ENHANCERS = ("identity", "darklighter", "lime", "zerodce")
 LINEAGE_ENHANCERS = ("identity", "darklighter", "zerodce", "zerodce_pp", "highlightnet", "ldenhancer", "lime")
 #: --quick: two short sequences (a car whose light changes, a person): 211 frames per twin
 QUICK_SEQUENCES = ("car09", "person03")
-DEFAULT_OUT = Path("results") / "synthdark"
+#: the committed reports of the default grid (``quick/`` for --quick) that every demo checks itself against
+STORED = Path("results") / "synthdark"
+DEFAULT_OUT = Path("runs") / "demo"
+#: how far a stored score may move (absolute; 5 points on percentages) and still be the same demo: on
+#: another CPU the learned enhancers' convolutions round differently, a few uint8 pixels flip by one
+#: grey level, and CSRT, whose model update amplifies them, ends a short sequence elsewhere
+CHECK_TOLERANCE = 0.05
 
 
 def demo_enhancers(chosen: Optional[list[str]] = None) -> tuple[str, ...]:
@@ -99,15 +107,17 @@ def missing_note(missing: list[str]) -> str:
 def demo(results: Path = Path("runs"), out: Optional[Path] = None, quick: bool = False, workers: int = 2,
          force: bool = False, trackers: Optional[list[str]] = None, progress: bool = True,
          enhancers: Optional[list[str]] = None) -> dict:
-    """Run, evaluate and report the demo grid; return the night report (with ``gap_recovered``).
+    """Run, evaluate and report the demo grid; return the night report (with ``gap_recovered``, and
+    for the default grid ``stored_check``: whether it matched the committed report, None without one).
     ``enhancers``: the grid's enhancers instead of the demo's four (``["all"]``: the lineage); their
-    report goes to ``results/synthdark/lineage`` unless ``out`` says where."""
+    report goes to ``runs/demo/lineage`` unless ``out`` says where."""
     start = time.perf_counter()
     grid_enhancers = demo_enhancers(enhancers)
     if out is None:
         out = DEFAULT_OUT if enhancers is None else DEFAULT_OUT / ("lineage" if enhancers == ["all"] else "chosen")
         out = out / "quick" if quick else out
     out = Path(out)
+    stored = STORED / "quick" if quick else STORED
     missing = fetch_grid_weights(trackers, progress, grid_enhancers)
     night_specs, day_specs = demo_grid(trackers, grid_enhancers)
     subset = list(QUICK_SEQUENCES) if quick else None
@@ -134,4 +144,31 @@ def demo(results: Path = Path("runs"), out: Optional[Path] = None, quick: bool =
     print(f"results site: {index.resolve()}")
     if missing:
         print(missing_note(missing))
+    if enhancers is None and trackers is None and out.resolve() != stored.resolve():
+        report["stored_check"] = check_against_stored(report, stored / "report.json")
     return report
+
+
+def check_against_stored(report: dict, stored: Path) -> Optional[bool]:
+    """Print whether the demo's scores equal the committed ones of its grid within
+    :data:`CHECK_TOLERANCE` (the runs this machine could run; timings and curves left out); None
+    where no stored report is here (an installed package without the repository's ``results/``)."""
+    from toolkit.evaluation.schema import read_report
+
+    if not stored.is_file():
+        print(f"check: no stored report at {stored} to compare with")
+        return None
+    expected = read_report(stored)
+    ran = set(report["runs"])
+    unchecked = sorted(set(expected["runs"]) - ran)
+    expected = {**expected, "runs": {k: v for k, v in expected["runs"].items() if k in ran},
+                "gains": [row for row in expected.get("gains", []) if row["run"] in ran]}
+    problems = compare_reports(report, expected, CHECK_TOLERANCE, curves=False)
+    note = f" (not run here: {', '.join(unchecked)})" if unchecked else ""
+    if problems:
+        print(f"check FAILED against {stored}: {len(problems)} value(s) moved by more than {CHECK_TOLERANCE:g}{note}")
+        for line in problems[:20]:
+            print("  " + line)
+        return False
+    print(f"check passed: every score of the {len(ran)} runs equals {stored} within {CHECK_TOLERANCE:g}{note}")
+    return True

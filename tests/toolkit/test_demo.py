@@ -5,11 +5,10 @@ all its trackers and checks those runs, their gains and gaps, against the commit
 adds a third of the demo's time (its maps are the grid's most expensive) and no pipeline path that
 DarkLighter does not take; its numbers are pinned by its goldens and ``test_enhance_full_resolution``.
 
-The comparison is ``toolkit eval --check --no-curves`` with an absolute tolerance of 0.05 on every
-score (overall, per attribute, per sequence) and gap fraction, 5 points on percentages. On one machine the demo is bit-for-bit repeatable; across CPUs the learned
-enhancers' convolutions may round differently (other SIMD paths), which can flip a few uint8 pixels of
-an enhanced frame and nudge a tracker on a short sequence; 0.05 absorbs that, while an enhancer that
-really changed moves its runs by far more (the second test).
+The comparison is ``toolkit eval --check --no-curves`` with the demo's own tolerance
+(:data:`toolkit.demo.CHECK_TOLERANCE`, absolute on every score and gap fraction, ×100 on
+percentages), the one ``toolkit demo`` checks itself with; an enhancer that really changed moves its
+runs by far more (the second test).
 """
 
 from __future__ import annotations
@@ -22,13 +21,12 @@ import cv2
 import pytest
 
 from toolkit.cli import main
-from toolkit.demo import QUICK_SEQUENCES, demo
+from toolkit.demo import CHECK_TOLERANCE, QUICK_SEQUENCES, check_against_stored, demo
 from toolkit.core.registry import create_dataset
 from toolkit.run import RunSpec, run
 
 REPO = Path(__file__).resolve().parents[2]
 EXPECTED = REPO / "results" / "synthdark" / "quick" / "report.json"
-TOLERANCE = 0.05
 ENHANCERS = ["darklighter", "lime"]
 
 
@@ -49,7 +47,7 @@ def quick(tmp_path_factory):
 def check(root: Path, runs: Path, day_report: Path, out: Path) -> int:
     return main(["eval", "--dataset", "synthdark", "--sequences", ",".join(QUICK_SEQUENCES),
                  "--results", str(runs), "--day-report", str(day_report), "--out", str(out),
-                 "--check", str(root / "expected.json"), "--tol", str(TOLERANCE), "--no-curves"])
+                 "--check", str(root / "expected.json"), "--tol", str(CHECK_TOLERANCE), "--no-curves"])
 
 
 def test_quick_demo_matches_the_stored_report(quick):
@@ -87,3 +85,17 @@ def test_check_fails_for_an_altered_enhancer(quick, tmp_path, monkeypatch, capsy
     out = capsys.readouterr().out
     assert "check FAILED" in out and "/runs/csrt_darklighter/" in out
     assert "/runs/csrt_identity/" not in out
+
+
+def test_the_demo_checks_itself_against_the_stored_report(quick, tmp_path, capsys):
+    """What `make demo` prints at its end: the runs it could run, against the committed scores."""
+    _, report = quick
+    assert check_against_stored(report, EXPECTED) is True
+    out = capsys.readouterr().out
+    assert "check passed" in out and "not run here: csrt_zerodce, kcf_zerodce, nanotrack_zerodce" in out
+    moved = json.loads(EXPECTED.read_text())
+    moved["runs"]["kcf_lime"]["overall"]["success_auc"] += 2 * CHECK_TOLERANCE
+    (tmp_path / "report.json").write_text(json.dumps(moved))
+    assert check_against_stored(report, tmp_path / "report.json") is False
+    assert "/runs/kcf_lime/overall/success_auc" in capsys.readouterr().out
+    assert check_against_stored(report, tmp_path / "absent.json") is None
