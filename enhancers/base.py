@@ -14,7 +14,12 @@ import numpy as np
 
 from toolkit.core.cores import threads_for_idle_cores
 from toolkit.core.errors import ToolkitError
+from toolkit.core.memory import MEMORY_VARIABLE, describe_bytes, memory_bound
 from toolkit.core.params import Range
+
+#: bytes per pixel of the full-resolution image itself around a call with bounded maps (input,
+#: output, the float copies of the fused steps)
+FULL_RESOLUTION_BYTES = 16
 
 #: the bounds of a learned enhancer's ``map_size`` (long side of the maps in px; 0 or None: full
 #: resolution): past a 16K frame's side a value can only be a typo
@@ -28,6 +33,9 @@ class Enhancer:
     learned: bool = False
     #: False for an enhancer that returns its input unchanged (identity): trackers then skip the call
     changes_pixels: bool = True
+    #: peak memory of one call per pixel it computes at, in bytes, measured (peak resident set growth
+    #: of a call at 1280×720 and 1920×1080 on a fresh process, docs/memory.md); 0: nothing measurable
+    peak_bytes_per_pixel: int = 0
 
     def __init__(self, device: str = "cpu"):
         self.device = device
@@ -45,8 +53,10 @@ class Enhancer:
         return getattr(type(self), "registered_name", type(self).__name__.lower())
 
     def __call__(self, bgr: np.ndarray) -> np.ndarray:
-        """``enhance`` on a checked image, on no more threads than the machine has idle cores."""
+        """``enhance`` on a checked image that fits the memory bound, on no more threads than the
+        machine has idle cores."""
         check_bgr_image(bgr)
+        self.check_memory(*bgr.shape[:2])
         with threads_for_idle_cores():
             out = self.enhance(bgr)
         if out.shape != bgr.shape or out.dtype != np.uint8:
@@ -57,6 +67,25 @@ class Enhancer:
 
     def enhance(self, bgr: np.ndarray) -> np.ndarray:
         raise NotImplementedError
+
+    def memory_need(self, height: int, width: int) -> int:
+        """Bytes one call on a ``height``×``width`` image needs at its peak: the measured bytes per
+        pixel over the pixels the network runs at (a copy whose long side is ``map_size``, when the
+        enhancer has one that bounds this size), plus the full-resolution image around it."""
+        map_size = getattr(self, "map_size", None)
+        if not map_size or max(height, width) <= map_size:
+            return int(self.peak_bytes_per_pixel * height * width)
+        scale = map_size / max(height, width)
+        return int(self.peak_bytes_per_pixel * height * width * scale * scale + FULL_RESOLUTION_BYTES * height * width)
+
+    def check_memory(self, height: int, width: int) -> None:
+        """One line, before any allocation, when the call would need more than the memory bound."""
+        need, bound = self.memory_need(height, width), memory_bound()
+        if bound and need > bound:
+            raise ToolkitError(f"{self.name}: a {width}×{height} image needs about {describe_bytes(need)} "
+                               f"({self.peak_bytes_per_pixel} bytes per pixel, measured), over the bound of "
+                               f"{describe_bytes(bound)} ({MEMORY_VARIABLE} or `toolkit enhance --memory-limit`; "
+                               f"--map-size N bounds the maps)")
 
     def enhance_tensor(self, rgb: Any) -> Any:
         """Batched path: N×3×H×W float RGB in [0, 1] → same shape and device.

@@ -17,6 +17,8 @@ class NLMeans(Enhancer):
     ``h`` filters CIELAB's luma, ``h_color`` its colour; the defaults are OpenCV's (3, 3, 7×7
     patches, 21×21 search window)."""
 
+    peak_bytes_per_pixel = 15  # measured at full resolution (docs/memory.md)
+
     def __init__(self, h: float = 3.0, h_color: float = 3.0, template_window: int = 7, search_window: int = 21,
                  device: str = "cpu"):
         super().__init__(device)

@@ -82,6 +82,8 @@ def load_generator(model: torch.nn.Module, path: str | os.PathLike) -> int:
 class EnlightenGAN(Enhancer):
     """EnlightenGAN (TIP 2021): attention-guided U-Net generator, output = x + A·G(x, A)."""
 
+    peak_bytes_per_pixel = 1151  # measured at full resolution (docs/memory.md)
+
     learned = True
 
     def __init__(self, weights: Optional[str] = None, device: str = "cpu",

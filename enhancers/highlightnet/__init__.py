@@ -24,6 +24,8 @@ __all__ = ["HighlightNet", "HighlightNetModule"]
 class HighlightNet(PlacementEnhancer):
     """HighlightNet (IROS 2022): a transformer-set curve v^(γ^r) − soft truncation, as UAV trackers' crops get it."""
 
+    peak_bytes_per_pixel = 172  # measured at full resolution (docs/memory.md)
+
     model_class = HighlightNetModule
     placement = staticmethod(tracking_placement)
     fast_class = FastHighlightNet

@@ -58,6 +58,8 @@ def _upsampled_steps(bgr, maps, rows, cols, out, quantize):  # cached: see upsam
 class LDEnhancer(Enhancer):
     """LDEnhancer (2024): light/content split at 1/16, cross-attention, 4 curve steps x + (e_i - s_i)(x² - x)."""
 
+    peak_bytes_per_pixel = 514  # measured at full resolution (docs/memory.md)
+
     learned = True
 
     def __init__(self, weights: Optional[str] = None, device: str = "cpu",

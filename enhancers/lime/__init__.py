@@ -90,6 +90,8 @@ class LIME(Enhancer):
             so an 8000×8000 frame would take ≈ 12 GB. None: no limit.
     """
 
+    peak_bytes_per_pixel = 200  # measured at full resolution (docs/memory.md)
+
     learned = False
 
     # the bounds live in the annotations; the one checker holds the arguments to them (toolkit.core.params)

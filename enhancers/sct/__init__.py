@@ -88,6 +88,8 @@ def _upsampled_steps(bgr, maps, rows, cols, out, quantize):  # cached: see upsam
 class SCT(Enhancer):
     """SCT (RA-L 2022): U-Net with spatial and channel window transformers on a 112² copy, 8 curve steps."""
 
+    peak_bytes_per_pixel = 31  # measured at full resolution (docs/memory.md)
+
     learned = True
 
     def __init__(self, weights: Optional[str] = None, device: str = "cpu", train_mode: bool = False,

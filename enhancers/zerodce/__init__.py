@@ -98,5 +98,7 @@ class DCENet(nn.Module):
 class ZeroDCE(LearnedEnhancer):
     """Zero-DCE (CVPR 2020): 8 iterations of a pixel-wise quadratic curve, x + r(x² - x)."""
 
+    peak_bytes_per_pixel = 870  # measured at full resolution (docs/memory.md)
+
     model_class = DCENet
     training_recipe = "enhancers.zerodce.recipe"  # toolkit train: the network and its losses

@@ -27,6 +27,8 @@ __all__ = ["ZeroDCEPP", "ZeroDCEPPNet"]
 class ZeroDCEPP(PlacementEnhancer):
     """Zero-DCE++ (TPAMI 2021): one curve map from a 1/12-resolution copy, 8 iterations x + r(x² − x)."""
 
+    peak_bytes_per_pixel = 34  # measured at full resolution (docs/memory.md)
+
     model_class = ZeroDCEPPNet
     placement = staticmethod(tracking_placement)
     fast_class = FastZeroDCEPP

@@ -2,19 +2,23 @@
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 from toolkit.commands import flags
 from toolkit.core.errors import ToolkitError
+from toolkit.core.memory import MEMORY_VARIABLE, describe_bound
 
 
 def add_arguments(sub) -> None:
     p = sub.add_parser("enhance", formatter_class=flags.formatter, help="enhance images with any registered enhancer",
                        description="Enhance image files (or every image in the given folders) and write each "
-                                   "as a lossless PNG of the same size, OUT/<input stem>.png. Memory: lime "
-                                   "refuses images over 16 M pixels (its solver needs ≈ 190 bytes per pixel); "
-                                   "darklighter and zerodce at full resolution need ≈ 0.7-0.9 KB per pixel (measured "
-                                   "peak: 1.9 and 2.3 GB for a 1920×1080 frame).")
+                                   "as a lossless PNG of the same size, OUT/<input stem>.png. Memory: each enhancer "
+                                   "states its measured peak bytes per pixel (e.g. "
+                                   "darklighter 670, zerodce 870, enlightengan 1151 at full resolution: 1.3, 1.7 and "
+                                   "2.2 GiB for a 1920×1080 frame) and refuses an image whose need exceeds "
+                                   "--memory-limit, in one line, before computing; lime also refuses images over "
+                                   "16 M pixels.")
     p.add_argument("inputs", nargs="+", type=Path, metavar="INPUT", help="image files or folders")
     p.add_argument("--enhancer", required=True,
                    help="enhancer name, or name.tag for named weights (zerodce.synthdark_s350), see `toolkit list enhancers`")
@@ -25,6 +29,9 @@ def add_arguments(sub) -> None:
                    help="learned enhancers: estimate the maps on a copy whose long side is N px and upsample "
                         "them (0 = full resolution; default: 0 here, which reproduces the authors' code at any "
                         "size; `run` and `track` default to the enhancer's bounded tracking size)")
+    p.add_argument("--memory-limit", type=float, metavar="GIB",
+                   help=f"the most one image may need, in GiB (default: ${MEMORY_VARIABLE}, else "
+                        f"{describe_bound().replace('%', '%%')})")
     flags.add_param_arguments(p, tracker=False)
     p.add_argument("--out", type=Path, required=True, help="output folder (must not be an input folder)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -39,6 +46,10 @@ def run(args) -> int:
     from toolkit.core.io import atomic_write_bytes
     from toolkit.core.registry import create_enhancer
 
+    if args.memory_limit is not None:
+        if not 0 < args.memory_limit < float("inf"):
+            raise ToolkitError(f"--memory-limit must be a positive number of GiB, got {args.memory_limit}")
+        os.environ[MEMORY_VARIABLE] = repr(args.memory_limit)  # the enhancers read the bound from there
     files = []
     for item in args.inputs:
         if item.is_dir():
