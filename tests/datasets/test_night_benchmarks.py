@@ -105,7 +105,8 @@ def test_eval_scores_the_frames_each_attribute_selects(ntvot, tmp_path, capsys):
     assert lime_scores["frame_attributes"]["full_occlusion"]["precision_20px"] == 0.0
     assert lime_scores["overall"]["precision_20px"] == pytest.approx(0.5)
     assert (tmp_path / "framewise" / "by_frames_gains.md").is_file()
-    assert "out_of_view | sequences | csrt | lime" in capsys.readouterr().out
+    printed = capsys.readouterr().out.splitlines()  # the terminal table: run and attribute, weighting
+    assert any(line.startswith("csrt_lime out_of_view") and line.split()[2] == "sequences" for line in printed)
     assert main(common + ["--out", str(tmp_path / "plain")]) == 0
     plain = json.loads((tmp_path / "plain" / "report.json").read_text())
     for run in report["runs"].values():

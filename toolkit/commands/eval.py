@@ -69,7 +69,7 @@ def add_arguments(sub) -> None:
 def run(args) -> int:
     from toolkit.evaluation.report import compare_reports, evaluate, save_report
     from toolkit.evaluation.schema import read_report
-    from toolkit.evaluation.tables import to_markdown, write_tables
+    from toolkit.evaluation.tables import to_terminal, write_tables
 
     # the stored files first: a bad one is an error before anything is written
     expected = read_report(args.check, "expected report") if args.check else None
@@ -89,14 +89,15 @@ def run(args) -> int:
     save_report(report, out)
     tables = write_tables(report, out)
     print(f"{report['convention']} convention, {dataset.name}: {len(dataset)} sequences, {dataset.num_frames} frames")
-    print(to_markdown(tables["scores"]))
+    print(to_terminal(tables["scores"], "scores"))
     if len(tables["gains"]):
-        print(to_markdown(tables["gains"]))
+        print(to_terminal(tables["gains"], "gains"))
+    print(f"every column: {out / 'scores.md'}, {out / 'gains.md'} (and .csv, .tex)")
     if selections:
         from toolkit.evaluation.framewise import write_frame_tables
 
         frame_tables = write_frame_tables(report, out, "by_light" if light else "by_frames")
-        print(to_markdown(frame_tables[f"{'by_light' if light else 'by_frames'}_gains"]))
+        print(to_terminal(frame_tables[f"{'by_light' if light else 'by_frames'}_gains"], "frame_gains"))
     if len(dataset) < FEW_SEQUENCES and (selections or any(g.get("success_gain_ci95") for g in report["gains"])):
         print(f"caveat: the 95 % intervals resample {len(dataset)} sequences; with fewer than {FEW_SEQUENCES} "
               "a bootstrap interval is too narrow (it undercovers), read it as a rough guide")

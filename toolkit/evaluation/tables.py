@@ -80,24 +80,62 @@ def markdown_table(headers: list[str], rows: list[list[str]]) -> str:
     return "\n".join(lines) + "\n"
 
 
+def _cell(col: str, value) -> str:
+    """One value as the tables write it: 3 decimals for scores, signed for gains, 2 for % columns."""
+    if value is None or (isinstance(value, float) and math.isnan(value)):
+        return "–"
+    if isinstance(value, float):
+        return (f"{value:+.2f}" if col.endswith("_pct") else
+                f"{value:+.3f}" if col.endswith(("_gain", "_ci95_low", "_ci95_high")) else
+                f"{value:.1f}" if col in ("fps", "enhancer_ms", "tracker_ms") else f"{value:.3f}")
+    return str(value)
+
+
 def to_markdown(frame: pd.DataFrame) -> str:
     """``frame`` as Markdown: 3 decimals for scores, 2 with sign for % columns."""
     headers = list(frame.columns)
+    rows = [[_cell(col, row[col]) for col in headers] for _, row in frame.iterrows()]
+    return markdown_table(headers, rows)
+
+
+#: what the terminal gets of each table (the files keep every column): (header, columns joined by " ")
+TERMINAL_COLUMNS = {
+    "scores": [("success", ["success_auc"]), ("precision", ["precision_20px"]), ("norm.prec", ["norm_precision_0.20"]),
+               ("fps", ["fps"]), ("enh ms", ["enhancer_ms"]), ("trk ms", ["tracker_ms"])],
+    "gains": [("success", ["success"]), ("gain", ["success_gain"]), ("95 % interval", ["success_gain_ci95_low",
+                                                                                      "success_gain_ci95_high"]),
+              ("prec. gain", ["precision_gain"]), ("gap rec.", ["gap_recovered_success"])],
+    # the frame-wise gains (``eval --by light``): one row per subset (light bin), weighting and run
+    "frame_gains": [("weighting", ["weighting"]), ("frames", ["frames"]), ("success", ["success"]),
+                    ("gain", ["success_gain"]), ("95 % interval", ["success_gain_ci95_low", "success_gain_ci95_high"]),
+                    ("prec. gain", ["precision_gain"])],
+}
+TERMINAL_WIDTH = 100
+
+
+def to_terminal(frame: pd.DataFrame, table: str) -> str:
+    """A compact, aligned text table of ``frame`` (a ``scores``, ``gains`` or ``frame_gains`` table)
+    that fits :data:`TERMINAL_WIDTH` columns: the run (with its subset, for frame-wise gains), then
+    :data:`TERMINAL_COLUMNS` of what it has; long labels are shortened with an ellipsis."""
+    present = [(header, cols) for header, cols in TERMINAL_COLUMNS[table] if all(c in frame.columns for c in cols)]
     rows = []
     for _, row in frame.iterrows():
         cells = []
-        for col in headers:
-            value = row[col]
-            if value is None or (isinstance(value, float) and math.isnan(value)):
-                cells.append("–")
-            elif isinstance(value, float):
-                cells.append(f"{value:+.2f}" if col.endswith("_pct") else
-                             f"{value:+.3f}" if col.endswith(("_gain", "_ci95_low", "_ci95_high")) else
-                             f"{value:.1f}" if col in ("fps", "enhancer_ms", "tracker_ms") else f"{value:.3f}")
-            else:
-                cells.append(str(value))
-        rows.append(cells)
-    return markdown_table(headers, rows)
+        for _, cols in present:
+            values = [_cell(c, row[c]) for c in cols]
+            cells.append(f"[{values[0]}, {values[1]}]" if len(cols) == 2 else values[0])
+        label = str(row["run"]) if "run" in frame.columns else f"{row['tracker']}_{row['enhancer']} {row['subset']}"
+        rows.append([label, *cells])
+    headers = ["run", *(header for header, _ in present)]
+    widths = [max(len(r[i]) for r in [headers, *rows]) for i in range(len(headers))]
+    room = TERMINAL_WIDTH - sum(widths[1:]) - 2 * (len(widths) - 1)
+    widths[0] = max(8, min(widths[0], room))
+
+    def line(cells):
+        first = cells[0] if len(cells[0]) <= widths[0] else cells[0][:widths[0] - 1] + "…"
+        return "  ".join([first.ljust(widths[0]), *(c.rjust(w) for c, w in zip(cells[1:], widths[1:]))]).rstrip()
+
+    return "\n".join([line(headers), *(line(r) for r in rows)]) + "\n"
 
 
 def write_tables(report: dict, out: Path) -> dict[str, pd.DataFrame]:

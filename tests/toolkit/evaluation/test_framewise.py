@@ -139,7 +139,8 @@ def test_eval_by_light_frame_tags_and_compare(tmp_path, capsys):
     assert frames[low] == int(np.sum(levels < float(edge))) and frames[low] + frames[high] == 40
     assert min(frames[low], frames[high]) >= 15 and frames["occlusion"] == 5
     assert (tmp_path / "out" / "by_light_gains.md").is_file()
-    assert f"{low} | frames | csrt | lime" in capsys.readouterr().out
+    printed = capsys.readouterr().out.splitlines()  # the compact terminal table: run and bin, weighting
+    assert any(line.startswith(f"csrt_lime {low}") and line.split()[3] == "frames" for line in printed)
     (tags / "render02").mkdir()
     (tags / "render02" / "occlusion.tag").write_text("1\n2\n")
     assert main(common + ["--frame-tags", str(tags), "--out", str(tmp_path / "bad")]) == 2

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import shutil
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -153,3 +154,22 @@ def test_gap_recovered_from_day_and_night_reports():
     assert recovered["precision_20px"] is None  # no day→night gap in precision: nothing to recover
     assert night["runs"]["csrt_identity"]["gap_recovered"]["success_auc"] == 0.0
     assert night["gains"][0]["gap_recovered_success"] == pytest.approx(0.5)
+
+
+def test_the_terminal_tables_fit_100_columns_and_keep_the_run_and_its_interval():
+    """What `demo` and `eval` print: a compact table that fits 100 columns (the files keep all 16)."""
+    import json
+
+    from toolkit.evaluation.tables import TERMINAL_WIDTH, gains_table, scores_table, to_terminal
+
+    report = json.loads((Path(__file__).resolve().parents[3] / "results" / "synthdark" / "report.json").read_text())
+    long = {**report["runs"]["csrt_lime"], "enhancer": "zerodce_pp+nlmeans.with_a_very_long_tag_name"}
+    report["runs"]["csrt_zerodce_pp+nlmeans.with_a_very_long_tag_name_and_more"] = long
+    for name, frame in (("scores", scores_table(report)), ("gains", gains_table(report))):
+        text = to_terminal(frame, name)
+        lines = text.splitlines()
+        assert len(lines) == len(frame) + 1 and max(map(len, lines)) <= TERMINAL_WIDTH, name
+    gains = to_terminal(gains_table(report), "gains")
+    row = next(line for line in gains.splitlines() if line.startswith("csrt_zerodce "))
+    assert "0.593" in row and "[+0.035, +0.241]" in row  # its success and 95 % interval, from the report
+    assert "…" in to_terminal(scores_table(report), "scores")  # the long name shortened, not wrapped
