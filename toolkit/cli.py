@@ -1,6 +1,7 @@
 """The ``toolkit`` command line: the parser assembled from :mod:`toolkit.commands`, and the one place
 that turns a user error into one line, ``toolkit: error: <file>:<line>: <what>``, with exit code 2
-(``TOOLKIT_DEBUG=1`` shows the traceback instead)."""
+(``TOOLKIT_DEBUG=1`` shows the traceback instead), and a stop by a signal into one line with exit
+code 128 + the signal's number (130 for Ctrl-C, 143 for SIGTERM)."""
 
 from __future__ import annotations
 
@@ -13,6 +14,7 @@ from typing import Optional
 from toolkit.commands import COMMANDS, flags
 from toolkit.core import plugin_files
 from toolkit.core.errors import ToolkitError
+from toolkit.core.signals import Interrupted
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -50,8 +52,11 @@ def main(argv: Optional[list[str]] = None) -> int:
             raise
         print(f"toolkit: error: {exc}", file=sys.stderr)
         return 2
+    except Interrupted as stop:  # a command that stops on signals says what it kept
+        print(f"toolkit: stopped by {stop.signame}" + (f" ({stop.note})" if stop.note else ""), file=sys.stderr)
+        return stop.exit_code
     except KeyboardInterrupt:
-        print("toolkit: interrupted (finished sequences are kept; run again to resume)", file=sys.stderr)
+        print("toolkit: interrupted", file=sys.stderr)
         return 130
 
 

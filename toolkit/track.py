@@ -5,7 +5,9 @@ the boxes equal ``toolkit run``'s on the same frames, tracker, enhancer and mode
 ``--out``): ``boxes.txt`` (``x,y,w,h`` per tracked frame, from ``--start`` on), ``latency.csv``
 (per frame: decode, enhancer, tracker and total milliseconds) and ``annotated.mp4`` (the box drawn;
 the enhanced view beside the input when an enhancer other than identity is set). Every file is
-written to a temporary name and renamed, so a crash never leaves a half file.
+written to a temporary name and renamed, so a crash never leaves a half file; a signal (under
+``toolkit track``, :mod:`toolkit.core.signals`) stops the loop between frames and leaves nothing in
+``--out`` (a partial annotated.mp4 is removed).
 
 A live source (a camera index) with ``--max-latency-ms`` is read by a background thread; the
 tracker always takes the newest frame, and frames older than the budget that it never reached are
@@ -32,6 +34,7 @@ import numpy as np
 
 from toolkit.core.errors import ToolkitError
 from toolkit.core.io import atomic_write_text, format_boxes
+from toolkit.core.signals import safe_point, signals_held
 
 DEFAULT_BUDGET_MS = 33.0
 STAGES = ("decode", "enhancer", "tracker", "total")
@@ -394,6 +397,7 @@ def track_frames(source: FrameSource, stepper, start: int, view: AnnotatedView) 
         box = log.book(index, decode_seconds, step)
         if view.wanted and not view.present(frame, step, box):
             break
+        safe_point()
     log.ended = time.perf_counter()
     return log
 
@@ -424,20 +428,22 @@ def track_video(video: str, spec, init_box, out: Path, start: int = 0, show: boo
     check_track_options(start, max_latency_ms, show)
     init_box = tuple(float(v) for v in init_box)
     stepper = GroupStepper([spec], init_box)  # unknown names or an impossible mode fail before any I/O
-    source = open_source(str(video), max_latency_ms)
-    out = Path(out)
-    created = not out.exists()
-    out.mkdir(parents=True, exist_ok=True)
-    writer = AnnotatedWriter(out / "annotated.mp4", fps if fps is not None else source_fps(source))
-    view = AnnotatedView(spec, stepper, writer, video_out, show)
-    keep = False
-    try:
-        log = track_frames(source, stepper, start, view)
-        if not log.boxes:
-            raise ToolkitError(f"the source has no frame {start} to start from (it has {log.frames_read} frames)",
-                               None if str(video).isdigit() else video)
-        keep = True
-    finally:
-        close_outputs(writer, source, out, created, keep, show)
-    write_track_files(out, log.boxes, log.rows)
+    # a signal stops the loop between frames; it waits while --out is made and while the outputs are written
+    with signals_held():
+        source = open_source(str(video), max_latency_ms)
+        out = Path(out)
+        created = not out.exists()
+        out.mkdir(parents=True, exist_ok=True)
+        writer = AnnotatedWriter(out / "annotated.mp4", fps if fps is not None else source_fps(source))
+        view = AnnotatedView(spec, stepper, writer, video_out, show)
+        keep = False
+        try:
+            log = track_frames(source, stepper, start, view)
+            if not log.boxes:
+                raise ToolkitError(f"the source has no frame {start} to start from (it has {log.frames_read} frames)",
+                                   None if str(video).isdigit() else video)
+            keep = True
+        finally:
+            close_outputs(writer, source, out, created, keep, show)
+        write_track_files(out, log.boxes, log.rows)
     return log.summary(source, latency_budget(budget_ms, max_latency_ms), out)

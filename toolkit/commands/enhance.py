@@ -38,6 +38,7 @@ def run(args) -> int:
     from datasets.base import list_images, read_image
     from toolkit.core.io import atomic_write_bytes
     from toolkit.core.registry import create_enhancer
+    from toolkit.core.signals import safe_point, signals_held, stop_on_signals
 
     files = []
     for item in args.inputs:
@@ -62,12 +63,16 @@ def run(args) -> int:
     given = {**flags.enhancer_params(args.enhancer, args.weights, args.backend, "--backend"),
              **flags.map_size_param(args.enhancer, 0 if args.map_size is None else args.map_size,
                                     explicit=args.map_size is not None)}
-    enhancer = create_enhancer(args.enhancer, **flags.plugin_params("enhancer", args.enhancer, args.enhancer_param,
-                                                                    given))
-    for path in tqdm(files, desc=args.enhancer, unit="image", disable=True if args.no_progress else None):
-        ok, png = cv2.imencode(".png", enhancer(read_image(path)))
-        if not ok:
-            raise ToolkitError("PNG encoding failed", path)
-        atomic_write_bytes(args.out / f"{path.stem}.png", png.tobytes())
+    # Ctrl-C, SIGTERM, SIGHUP: after the image in hand is written whole (the CLI's one line)
+    with stop_on_signals(f"the images written to {args.out} are whole; the others were not written"):
+        enhancer = create_enhancer(args.enhancer, **flags.plugin_params("enhancer", args.enhancer, args.enhancer_param,
+                                                                        given))
+        with signals_held():
+            for path in tqdm(files, desc=args.enhancer, unit="image", disable=True if args.no_progress else None):
+                ok, png = cv2.imencode(".png", enhancer(read_image(path)))
+                if not ok:
+                    raise ToolkitError("PNG encoding failed", path)
+                atomic_write_bytes(args.out / f"{path.stem}.png", png.tobytes())
+                safe_point()
     print(f"{len(files)} images written to {args.out}")
     return 0

@@ -20,7 +20,8 @@ def add_arguments(sub) -> None:
 
 
 def run(args) -> int:
-    from toolkit.run import Interrupted, JobsFailed, LocalExecutor, stop_on_signals
+    from toolkit.core.signals import stop_on_signals
+    from toolkit.run import JobsFailed, LocalExecutor
     from toolkit.run import run as run_specs
 
     if args.workers is not None and args.workers < 1:
@@ -38,13 +39,10 @@ def run(args) -> int:
     specs = flags.specs_from_args(args)
     dataset = flags.load_dataset(args.dataset, args.root, args.dataset_seed).select(args.sequences)
     try:
-        with stop_on_signals():  # SIGTERM/SIGHUP unwind as Ctrl-C does: workers stopped, nothing partial left
+        # Ctrl-C, SIGTERM, SIGHUP: between frames, workers stopped, nothing partial left (the CLI's one line)
+        with stop_on_signals("finished sequences are kept; run again to resume"):
             folders = run_specs(dataset, specs, args.results, force=args.force, progress=not args.no_progress,
-                          executor=executor)
-    except Interrupted as stop:
-        print(f"toolkit: stopped by {stop.signame} (finished sequences are kept; run again to resume)",
-              file=sys.stderr)
-        return 128 + stop.signum
+                                executor=executor)
     except JobsFailed as failed:
         for name, folder in failed.folders.items():
             print(f"{name}: {folder}")

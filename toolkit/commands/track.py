@@ -40,6 +40,7 @@ def add_arguments(sub) -> None:
 
 
 def run(args) -> int:
+    from toolkit.core.signals import stop_on_signals
     from toolkit.run import RunSpec
     from toolkit.track import parse_box, track_video
 
@@ -54,8 +55,10 @@ def run(args) -> int:
                        **flags.map_size_param(args.enhancer, args.map_size)}))
     stem = f"camera{args.video.strip()}" if args.video.strip().isdigit() else (Path(args.video).stem or "video")
     out = args.out if args.out is not None else flags.DEFAULT_RESULTS / "track" / f"{stem}_{args.tracker}_{args.enhancer}"
-    summary = track_video(args.video, spec, init_box, out, start=args.start, show=args.show,
-                          max_latency_ms=args.max_latency_ms, video_out=not args.no_video)
+    # Ctrl-C, SIGTERM, SIGHUP: between frames; a stopped track keeps nothing (the CLI's one line)
+    with stop_on_signals(f"nothing half-written is left in {out}"):
+        summary = track_video(args.video, spec, init_box, out, start=args.start, show=args.show,
+                              max_latency_ms=args.max_latency_ms, video_out=not args.no_video)
     for line in summary.lines():
         print(line)
     print(f"outputs: {out}/boxes.txt, latency.csv" + ("" if args.no_video else ", annotated.mp4"))

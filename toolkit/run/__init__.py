@@ -9,7 +9,7 @@ interrupted run resumes where it stopped; a run folder belongs to one configurat
 runs the jobs (:class:`LocalExecutor`, or :class:`RayExecutor` on Ray) + this process writing every
 result file as each job comes back. One module per job, each importing only the ones listed below it:
 
-- ``driver``: :func:`run`, its summary and failures, stopping on signals
+- ``driver``: :func:`run`, its summary and failures
 - ``local`` | ``ray``: the executors (this machine's worker processes; Ray tasks)
 - ``plan``: :func:`plan_run`, :class:`Plan`, :class:`Job`, the runs that share a pass
 - ``threads``: the thread counts of a process that runs jobs
@@ -22,7 +22,7 @@ result file as each job comes back. One module per job, each importing only the 
 from __future__ import annotations
 
 from toolkit.run.config import config_digest, content_digest, run_config
-from toolkit.run.driver import Interrupted, JobsFailed, RunFolders, RunSummary, run, stop_on_signals
+from toolkit.run.driver import JobsFailed, RunFolders, RunSummary, run
 from toolkit.run.layout import RunLock, is_finished, run_dir, write_result
 from toolkit.run.local import LocalExecutor
 from toolkit.run.plan import Job, JobFailure, Plan, group_specs, plan_run
@@ -32,9 +32,9 @@ from toolkit.run.stepper import (GroupStepper, SequenceResult, StepResult, feath
                                  track_sequence, track_sequence_group)
 
 __all__ = [
-    "FILE_PARAMS", "MODES", "ROI_SCALE", "GroupStepper", "Interrupted", "Job", "JobFailure", "JobsFailed",
+    "FILE_PARAMS", "MODES", "ROI_SCALE", "GroupStepper", "Job", "JobFailure", "JobsFailed",
     "LocalExecutor", "Plan", "RayExecutor", "RunFolders", "RunLock", "RunSpec", "RunSummary", "SequenceResult",
     "StepResult", "build_plugins", "config_digest", "content_digest", "feather_blend", "group_specs",
-    "is_finished", "plan_run", "resolve_mode", "roi_window", "run", "run_config", "run_dir", "stop_on_signals",
+    "is_finished", "plan_run", "resolve_mode", "roi_window", "run", "run_config", "run_dir",
     "track_sequence", "track_sequence_group", "write_result",
 ]

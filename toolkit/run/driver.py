@@ -3,15 +3,12 @@ executor (:class:`toolkit.run.local.LocalExecutor`, or :class:`toolkit.run.ray.R
 writes every result file in this process as each job comes back, and sums up (:class:`RunSummary`).
 
 Because this process writes every result, the layout and the resume behaviour do not depend on the
-executor. :func:`stop_on_signals` turns SIGTERM/SIGHUP into :class:`Interrupted`, so a run stopped by
-a signal unwinds as on Ctrl-C.
+executor. A signal stops a run through :mod:`toolkit.core.signals` (the command sets it up): each
+result is written whole or not at all, even when the signal lands during the write.
 """
 
 from __future__ import annotations
 
-import contextlib
-import signal
-import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -19,6 +16,7 @@ from typing import Optional
 
 from datasets.base import Dataset
 from toolkit.core.errors import ToolkitError
+from toolkit.core.signals import signals_held
 from toolkit.run.layout import write_result
 from toolkit.run.local import LocalExecutor
 from toolkit.run.plan import Job, JobFailure, plan_run
@@ -76,9 +74,10 @@ def run(dataset: Dataset, specs: list[RunSpec], results: Path, workers: int = 1,
     done = []
 
     def on_done(job: Job, outputs: list[SequenceResult]) -> None:
-        for spec, result in zip(job.specs, outputs):
-            write_result(plan.folders[spec.run_name], job.sequence, result)
-        done.append(job)
+        with signals_held():  # a signal waits until this job's files are all written
+            for spec, result in zip(job.specs, outputs):
+                write_result(plan.folders[spec.run_name], job.sequence, result)
+            done.append(job)
 
     try:
         failures = executor.execute(plan, on_done, progress)
@@ -92,37 +91,3 @@ def run(dataset: Dataset, specs: list[RunSpec], results: Path, workers: int = 1,
     if failures:
         raise JobsFailed(summary, folders)
     return folders
-
-
-class Interrupted(KeyboardInterrupt):
-    """A run stopped by a signal; finished sequences are written, nothing partial is left."""
-
-    def __init__(self, signum: int):
-        self.signum = signum
-        self.signame = signal.Signals(signum).name
-        super().__init__(self.signame)
-
-
-@contextlib.contextmanager
-def stop_on_signals(signums=(signal.SIGTERM, signal.SIGHUP)):
-    """Turn ``signums`` into :class:`Interrupted` in the main thread, so a run unwinds as on Ctrl-C:
-    the pool's workers are stopped, a result being written is removed whole (atomic writes), and
-    locks are released. Only the first signal interrupts; later ones, during that cleanup, are ignored.
-    Does nothing outside the main thread (signal handlers can only be set there)."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    fired = []
-
-    def handler(signum, frame):
-        if fired:
-            return
-        fired.append(signum)
-        raise Interrupted(signum)
-
-    previous = {s: signal.signal(s, handler) for s in signums}
-    try:
-        yield
-    finally:
-        for s, h in previous.items():
-            signal.signal(s, h)

@@ -18,6 +18,7 @@ import numpy as np
 
 from datasets.base import Sequence
 from toolkit.core.errors import ToolkitError
+from toolkit.core.signals import safe_point, signals_held
 from toolkit.run.spec import ROI_SCALE, RunSpec, build_plugins, enhancer_key
 from trackers.base import check_init_box
 
@@ -116,17 +117,19 @@ def track_sequence_group(specs: list[RunSpec], sequence: Sequence,
     results = [SequenceResult(np.zeros((n, 4)), np.zeros(n), np.zeros(n),
                               np.zeros((n, len(enhancer.stages))) if hasattr(enhancer, "stages") else None)
                for _, enhancer, _ in stepper.plugins]
-    for index, frame in enumerate(sequence.frames()):
-        if index >= n:
-            break
-        for k, step in enumerate(stepper.step(frame, index)):
-            results[k].enhancer_seconds[index] = step.enhancer_seconds
-            results[k].tracker_seconds[index] = step.tracker_seconds
-            results[k].boxes[index] = step.box
-            if results[k].stage_seconds is not None:
-                results[k].stage_seconds[index] = step.stage_seconds
-        if on_frame is not None:
-            on_frame()
+    with signals_held():  # a signal stops the pass between frames, never inside a plug-in's native code
+        for index, frame in enumerate(sequence.frames()):
+            if index >= n:
+                break
+            for k, step in enumerate(stepper.step(frame, index)):
+                results[k].enhancer_seconds[index] = step.enhancer_seconds
+                results[k].tracker_seconds[index] = step.tracker_seconds
+                results[k].boxes[index] = step.box
+                if results[k].stage_seconds is not None:
+                    results[k].stage_seconds[index] = step.stage_seconds
+            if on_frame is not None:
+                on_frame()
+            safe_point()
     return results
 
 
