@@ -1,5 +1,5 @@
 """Probe of the run/results side with hostile names, stale or foreign run folders, a planted Ray
-weights copy and killed runs: one row per case, each pinning what the toolkit must do.
+weights copy, and killed or signalled runs: one row per case, each pinning what the toolkit must do.
 
 Every row ran against the code before its fix and failed there (the ``before`` column says how);
 the rows marked ``kept`` already behaved and are pinned so they stay so. Extend the table, not the
@@ -9,6 +9,7 @@ module: add a :class:`Case` with a check function.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import json
 import os
 import signal
@@ -43,8 +44,9 @@ class Case:
 class Ctx:
     """What a check gets: a scratch folder, captured output, monkeypatch, the small rendered dataset."""
 
-    def __init__(self, tmp_path: Path, capsys, monkeypatch, small):
+    def __init__(self, tmp_path: Path, capsys, monkeypatch, small, request=None):
         self.tmp, self.capsys, self.monkeypatch, self.small = tmp_path, capsys, monkeypatch, small
+        self.request = request  # for a fixture only some rows need (request.getfixturevalue)
 
     def one_line_error(self, argv: list[str], *fragments: str) -> str:
         assert main(argv) == 2
@@ -403,6 +405,98 @@ def check_kill9_rerun_byte_identical(c: Ctx):
         assert (folder / result.name).read_bytes() == result.read_bytes(), result.name
 
 
+# -- single-process runs stopped by a signal inside numba (LIME's solver) -------------------------
+NIGHT_SEQUENCES = {"a": 3, "b": 16}  # frames; the signal lands in b, after a's results are written
+
+
+@pytest.fixture(scope="module")
+def lime_night(tmp_path_factory):
+    """Night frames (320×240) where LIME's numba solver takes most of each frame's tens of ms: a
+    data_seq/ + anno/ root of two sequences, and the uninterrupted results a stopped command is held to."""
+    from datasets.rendered import render_moving_target
+    from toolkit.core.io import format_boxes
+
+    root = tmp_path_factory.mktemp("lime_night")
+    for seed, (name, frames) in enumerate(NIGHT_SEQUENCES.items()):
+        images, boxes = render_moving_target(seed, frames, night=True)
+        (root / "data_seq" / name).mkdir(parents=True)
+        for k, image in enumerate(images, start=1):
+            cv2.imwrite(str(root / "data_seq" / name / f"{k:06d}.png"), image)
+        (root / "anno").mkdir(exist_ok=True)
+        (root / "anno" / f"{name}.txt").write_text(format_boxes(boxes))
+    run(create_dataset("uavdark135", root=root), [RunSpec("kcf", "lime", mode="frame")], root / "ref", progress=False)
+    assert main(["enhance", str(root / "data_seq" / "b"), "--enhancer", "lime", "--out", str(root / "ref_png"),
+                 "--no-progress"]) == 0
+    return root
+
+
+def _signal_argv(command: str, root: Path, out: Path) -> list[str]:
+    return {
+        "run": ["run", "--tracker", "kcf", "--enhancer", "lime", "--mode", "frame", "--workers", "1",
+                "--dataset", "uavdark135", "--root", str(root), "--results", str(out), "--no-progress"],
+        "enhance": ["enhance", str(root / "data_seq" / "b"), "--enhancer", "lime", "--out", str(out), "--no-progress"],
+        "track": ["track", "--video", str(root / "data_seq" / "b"), "--tracker", "kcf", "--enhancer", "lime",
+                  "--mode", "frame", "--init", ",".join(read_boxes(root / "anno" / "b.txt")[0].astype(int).astype(str)),
+                  "--out", str(out)],
+    }[command]
+
+
+def _first_output(command: str, out: Path) -> bool:
+    """The command is into its frames: a first result written (run: sequence a; enhance: an image),
+    or track's first annotated frame in its temporary video."""
+    pattern = {"run": "*/kcf_lime/a.txt", "enhance": "*.png", "track": ".annotated.tmp.mp4"}[command]
+    return bool(list(out.glob(pattern)))
+
+
+def check_signal_stops_single_process(command: str, signum: int, c: Ctx):
+    root = c.request.getfixturevalue("lime_night")
+    out = c.tmp / "out"
+    argv = _signal_argv(command, root, out)
+    env = dict(os.environ, NUMBA_NUM_THREADS="1")  # as this process's numba: no two pools spinning on two cores
+    proc = subprocess.Popen([sys.executable, "-m", "toolkit", *argv], cwd=REPO, env=env, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.time() + 60
+        while not _first_output(command, out) and proc.poll() is None and time.time() < deadline:
+            time.sleep(0.01)
+        assert proc.poll() is None, "the signal should land while the command is in its frames"
+        proc.send_signal(signum)  # the next frame is in LIME's solver, as nearly all of each frame is
+        _, err = proc.communicate(timeout=60)
+    finally:
+        proc.kill()
+    assert proc.returncode == 128 + signum, err[-2000:]
+    name = signal.Signals(signum).name
+    assert err.startswith(f"toolkit: stopped by {name}") and err.count("\n") == 1, err[-2000:]
+    assert not [p for p in out.rglob(".*") if p.is_file() and "tmp" in p.name]  # no stray temporaries
+    if command == "run":
+        folder, reference = out / "uavdark135" / "kcf_lime", root / "ref" / "uavdark135" / "kcf_lime"
+        assert (folder / "a.txt").read_bytes() == (reference / "a.txt").read_bytes()
+        assert not (folder / "b.txt").exists() and not (folder / "b_time.txt").exists()  # stopped inside b
+        assert main(argv) == 0  # the rerun resumes: b alone, to the uninterrupted run's bytes
+        for result in ("a.txt", "b.txt"):
+            assert (folder / result).read_bytes() == (reference / result).read_bytes(), result
+    elif command == "enhance":
+        written = sorted(p.name for p in out.glob("*.png"))
+        assert 1 <= len(written) < NIGHT_SEQUENCES["b"], written
+        for png in written:  # every image there is whole: the uninterrupted command's bytes
+            assert (out / png).read_bytes() == (root / "ref_png" / png).read_bytes(), png
+    else:
+        assert not out.exists()  # track keeps nothing of a stopped pass, and removes the --out it made
+
+
+def _signal_rows() -> list[Case]:
+    before = {"run": "SystemError traceback from numba's dispatcher (exit 1)",
+              "enhance": "SIGTERM: killed silently (-15); SIGINT: SystemError traceback (exit 1)",
+              "track": "SIGTERM: killed (-15), .annotated.tmp.mp4 left; SIGINT: SystemError traceback (exit 1)"}
+    after = {"run": "one line, a's results kept, b absent, rerun byte-identical",
+             "enhance": "one line, every PNG written is whole", "track": "one line, --out removed"}
+    return [Case(f"{signum.name.lower()}-{command}-single-process",
+                 f"{signum.name} of `{command}` (one process, kcf + lime) inside LIME's numba solver",
+                 before[command], f"exit {128 + signum}, {after[command]}",
+                 functools.partial(check_signal_stops_single_process, command, signum))
+            for command in ("run", "enhance", "track") for signum in (signal.SIGTERM, signal.SIGINT)]
+
+
 CASES = [
     Case("name-dotdot", "run --name ../../x", "wrote RESULTS/../x/<dataset>/…", "one-line error, nothing written",
          check_name_dotdot),
@@ -446,6 +540,7 @@ CASES = [
          "exit 143, one line, workers stopped, nothing partial", check_sigterm_stops_cleanly),
     Case("kill9-rerun-identical", "kill -9, then rerun (kept)", "byte-identical", "byte-identical",
          check_kill9_rerun_byte_identical),
+    *_signal_rows(),
 ]
 
 
@@ -455,5 +550,5 @@ def small():
 
 
 @pytest.mark.parametrize("case", CASES, ids=[case.id for case in CASES])
-def test_probe(case, tmp_path, capsys, monkeypatch, small):
-    case.check(Ctx(tmp_path, capsys, monkeypatch, small))
+def test_probe(case, tmp_path, capsys, monkeypatch, small, request):
+    case.check(Ctx(tmp_path, capsys, monkeypatch, small, request))
