@@ -484,6 +484,23 @@ def check_signal_stops_single_process(command: str, signum: int, c: Ctx):
         assert not out.exists()  # track keeps nothing of a stopped pass, and removes the --out it made
 
 
+def check_signal_held_to_safe_point(c: Ctx):
+    from toolkit.core.signals import Interrupted, safe_point, signals_held, stop_on_signals
+
+    before = signal.getsignal(signal.SIGTERM)
+    reached = []
+    with pytest.raises(Interrupted) as stop:
+        with stop_on_signals("what was kept"):
+            with signals_held():
+                os.kill(os.getpid(), signal.SIGTERM)  # its handler runs here, as it would inside a kernel
+                reached.append("the frame's work")
+                safe_point()
+                reached.append("the next frame")
+    assert reached == ["the frame's work"]
+    assert stop.value.exit_code == 143 and stop.value.note == "what was kept"
+    assert signal.getsignal(signal.SIGTERM) is before
+
+
 def _signal_rows() -> list[Case]:
     before = {"run": "SystemError traceback from numba's dispatcher (exit 1)",
               "enhance": "SIGTERM: killed silently (-15); SIGINT: SystemError traceback (exit 1)",
@@ -494,7 +511,11 @@ def _signal_rows() -> list[Case]:
                  f"{signum.name} of `{command}` (one process, kcf + lime) inside LIME's numba solver",
                  before[command], f"exit {128 + signum}, {after[command]}",
                  functools.partial(check_signal_stops_single_process, command, signum))
-            for command in ("run", "enhance", "track") for signum in (signal.SIGTERM, signal.SIGINT)]
+            for command in ("run", "enhance", "track") for signum in (signal.SIGTERM, signal.SIGINT)] + [
+        Case("signal-held-to-safe-point", "SIGTERM inside a held block (in this process)",
+             "raised where the handler ran (inside numba: SystemError)",
+             "held to the next safe_point, then Interrupted (exit 143); handlers restored",
+             check_signal_held_to_safe_point)]
 
 
 CASES = [

@@ -2,8 +2,9 @@
 raised where the work can unwind cleanly, never inside a plug-in's native code.
 
 Inside :func:`stop_on_signals` a signal raises at once, except within :func:`signals_held` (the
-per-frame loops of ``run``, ``enhance`` and ``track``), where it is held and raised at the next
-:func:`safe_point` (a frame or image boundary) or when the block ends. Why not raise at once
+per-frame loops of ``run``, ``enhance`` and ``track``, and the writing of a job's results), where
+it is held and raised at the next :func:`safe_point` (a frame or image boundary) or when the block
+ends. Why not raise at once
 everywhere: a Python handler that raises while a numba kernel holds the call (LIME's solver) runs
 inside numba's own callback into Python, and the exception comes out as a ``SystemError``
 ("returned a result with an exception set") -- an ``Exception`` that a plug-in's ``except
