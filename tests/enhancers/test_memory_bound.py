@@ -46,7 +46,8 @@ def test_bounded_maps_need_less_than_full_resolution():
     assert bounded.memory_need(180, 320) == full.memory_need(180, 320)  # within the bound: the same net
 
 
-def test_enhance_refuses_in_one_line_and_writes_nothing(tmp_path, capsys):
+def test_enhance_refuses_in_one_line_and_writes_nothing(tmp_path, capsys, monkeypatch):
+    monkeypatch.delenv(MEMORY_VARIABLE, raising=False)  # restored after: --memory-limit sets it
     source, out = tmp_path / "in", tmp_path / "out"
     source.mkdir()
     cv2.imwrite(str(source / "a.png"), np.full((200, 300, 3), 20, np.uint8))
