@@ -5,14 +5,10 @@ from __future__ import annotations
 import os
 import shutil
 import tempfile
-from contextlib import contextmanager
 from pathlib import Path
-from typing import Callable, Iterator
+from typing import Callable
 
-try:
-    import fcntl
-except ImportError:  # Windows
-    fcntl = None
+from toolkit.core.locks import ExclusiveLock
 
 
 def cache_path(*parts: str) -> Path:
@@ -40,7 +36,7 @@ def build_once(target: Path, build: Callable[[Path], None]) -> Path:
     if target.is_dir():
         return target
     target.parent.mkdir(parents=True, exist_ok=True)
-    with _exclusive(target.parent / f".{target.name}.lock"):
+    with ExclusiveLock(target.parent / f".{target.name}.lock"):  # waits for the builder
         if target.is_dir():  # built by the process we waited for
             return target
         tmp = Path(tempfile.mkdtemp(prefix=f".{target.name}.", dir=target.parent))
@@ -55,18 +51,3 @@ def build_once(target: Path, build: Callable[[Path], None]) -> Path:
             if tmp.exists():
                 shutil.rmtree(tmp, ignore_errors=True)
     return target
-
-
-@contextmanager
-def _exclusive(lock_path: Path) -> Iterator[None]:
-    """Hold an exclusive ``flock`` on ``lock_path`` (released by the kernel if the holder dies);
-    without ``fcntl`` (Windows) nothing is held and racing builders both build, one wins."""
-    if fcntl is None:
-        yield
-        return
-    with open(lock_path, "a") as handle:
-        fcntl.flock(handle, fcntl.LOCK_EX)
-        try:
-            yield
-        finally:
-            fcntl.flock(handle, fcntl.LOCK_UN)

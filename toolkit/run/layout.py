@@ -23,6 +23,7 @@ from datasets.base import Dataset, Sequence
 from toolkit import __version__
 from toolkit.core.errors import ToolkitError
 from toolkit.core.io import atomic_write_text, format_boxes, read_boxes, safe_component
+from toolkit.core.locks import ExclusiveLock
 from toolkit.run.config import config_digest, describe_differences
 from toolkit.run.spec import RunSpec
 from toolkit.run.stepper import SequenceResult
@@ -116,29 +117,11 @@ def claim_run_folder(folder: Path, config: dict, force: bool) -> None:
         file.unlink(missing_ok=True)
 
 
-class RunLock:
-    """An exclusive, non-blocking ``flock`` on ``<run folder>/.lock``, held while this process writes there.
-
-    The kernel drops it when the process dies (even by SIGKILL), so no stale lock is ever left behind.
-    """
+class RunLock(ExclusiveLock):
+    """The lock on ``<run folder>/.lock``, held while this process writes there: a second run into
+    the folder is refused in one line (:class:`~toolkit.core.locks.ExclusiveLock`)."""
 
     def __init__(self, folder: Path):
-        self.folder, self.fd = folder, None
-        try:
-            import fcntl
-        except ImportError:  # not POSIX: no exclusion, as before
-            return
-        fd = os.open(folder / ".lock", os.O_RDWR | os.O_CREAT | getattr(os, "O_CLOEXEC", 0)
-                     | getattr(os, "O_NOFOLLOW", 0), 0o644)
-        try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError:
-            os.close(fd)
-            raise ToolkitError("another toolkit process is writing to this run folder (it holds .lock); "
-                               "wait for it to finish, or use --results/--name for another folder", folder) from None
-        self.fd = fd
-
-    def release(self) -> None:
-        if self.fd is not None:
-            os.close(self.fd)  # closing the descriptor releases the flock
-            self.fd = None
+        self.folder = folder
+        super().__init__(folder / ".lock", "another toolkit process is writing to this run folder (it holds .lock); "
+                                           "wait for it to finish, or use --results/--name for another folder", folder)
