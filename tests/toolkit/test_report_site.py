@@ -159,10 +159,12 @@ def test_names_from_dataset_files_become_safe_distinct_file_names():
 
 def test_report_labels_never_collide(tmp_path):
     sources = [build.ReportSource(tmp_path / f"{i}" / "report.json", {"dataset": {"name": name}}, None)
-               for i, name in enumerate(["rendered", "rendered-2", "rendered", "r" * 300])]
+               for i, name in enumerate(["rendered", "rendered-2", "rendered", "r" * 300, "a b", "a_b-7dbde9"])]
     build._label(sources, lambda s: s.report["dataset"]["name"])
     labels = [s.label for s in sources]
-    assert labels[:3] == ["rendered", "rendered-2", "rendered-3"] and len(labels[3]) == 80
+    assert labels[:3] == ["rendered", "rendered-2", "rendered-3"]
+    assert labels[3:] == [build.file_name(n) for n in ("r" * 300, "a b", "a_b-7dbde9")]  # the one file-name rule
+    assert len(set(labels)) == len(labels) and len(labels[3]) <= 87
 
 
 def test_enhanced_views_are_cached(scored, site, tmp_path, monkeypatch):
@@ -194,7 +196,7 @@ def test_an_interrupted_build_leaves_the_previous_site(scored, site, tmp_path, m
         build.build_site(*build.resolve_sources([runs_dir]), out, log=lambda line: None)
     after = {p.relative_to(out): p.read_bytes() for p in out.rglob("*") if p.is_file()}
     assert after == before
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["site"]  # no temporary folder left behind
+    assert sorted(p.name for p in tmp_path.iterdir()) == [".site.lock", "site"]  # no temporary folder left behind
 
 
 def test_refuses_to_replace_a_folder_that_is_not_a_site(scored, tmp_path, capsys):

@@ -19,10 +19,11 @@ import math
 import os
 import re
 import tempfile
+import unicodedata
 import warnings
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Any, BinaryIO, Iterable, Iterator
+from typing import Any, BinaryIO, Iterable, Iterator, Optional
 
 import numpy as np
 
@@ -230,22 +231,30 @@ def _raise_first_bad_line(path: Path, text: str, columns: int) -> None:
     raise ToolkitError("could not be parsed as a box file", path)
 
 
-def safe_component(name: object, what: str) -> str:
+#: the longest name a run writes as a file or folder: room for suffixes within NAME_MAX (255 bytes)
+MAX_NAME_BYTES = 200
+
+
+def safe_component(name: object, what: str, max_bytes: Optional[int] = MAX_NAME_BYTES) -> str:
     """``name`` if it can be one file or folder name inside a folder the user chose, else a one-line
-    ToolkitError naming it. Names that reach paths come from files (sequence and attribute names),
-    plug-ins and the command line; one holding a separator, ``..`` or an absolute path would make a
-    write land outside the output folder."""
+    ToolkitError naming it. Names that reach paths come from files (sequence and attribute names,
+    report.json and run.json), plug-ins and the command line; one that is absolute or holds a
+    separator, ``..``, NUL or another control character would make a path land outside the output
+    folder (or be no name at all). ``max_bytes=None`` is for a name that is shortened before it
+    becomes a file name (the report site's :func:`~toolkit.report_site.build.file_name`)."""
     problem = None
     if not isinstance(name, str) or not name:
         problem = "it is empty" if name == "" else "it is not a string"
     elif name in (".", ".."):
         problem = f"{name!r} names a folder, not an entry in it"
+    elif os.path.isabs(name):
+        problem = "it is an absolute path"
     elif "/" in name or "\\" in name or os.sep in name or (os.altsep and os.altsep in name):
         problem = "it holds a path separator"
-    elif any(ord(c) < 32 or ord(c) == 127 for c in name):
+    elif any(unicodedata.category(c) == "Cc" for c in name):  # NUL, ESC, DEL, the C1 controls
         problem = "it holds a control character"
-    elif len(name.encode("utf-8", "surrogateescape")) > 200:  # room for suffixes within NAME_MAX (255)
-        problem = "it is longer than 200 bytes"
+    elif max_bytes is not None and len(name.encode("utf-8", "surrogateescape")) > max_bytes:
+        problem = f"it is longer than {max_bytes} bytes"
     if problem:
         shown = repr(name) if len(repr(name)) <= 80 else repr(name)[:76] + "...'"
         raise ToolkitError(f"{what} name {shown} cannot be a file or folder name: {problem}")

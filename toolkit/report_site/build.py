@@ -9,18 +9,27 @@ Layout of a site (every path relative, so it opens from ``file://`` and can be c
     compare-<label>/index.html a ``toolkit compare`` result: forest plot and table
     static/site.css  static/site.js
 
-The site is built in a temporary sibling folder and swapped in by renames, so an interrupted build
-leaves the previous site as it was.
+Every name read from a report.json or run.json (run, tracker, enhancer, dataset, sequence,
+attribute) passes the toolkit's one file-name rule (:func:`toolkit.core.io.safe_component`) before
+any path is built from it, and every name becomes a file name of the site through :func:`file_name`
+only. On the pages every such name is isolated (``<bdi>``, or U+2068…U+2069 inside attributes and
+the title), so a right-to-left override in it cannot reorder the text around it.
+
+The site is built in a temporary sibling folder and swapped in whole, so an interrupted build leaves
+the previous site as it was; a lock file beside it (``.<site>.lock``) refuses a second build into
+the same folder while one runs.
 """
 
 from __future__ import annotations
 
+import errno
 import hashlib
 import json
 import math
 import os
 import re
 import shutil
+import sys
 import tempfile
 import time
 from dataclasses import dataclass, field
@@ -28,9 +37,11 @@ from pathlib import Path
 from typing import Callable, Optional
 
 import numpy as np
+from markupsafe import Markup
 
 from toolkit.core.errors import ToolkitError
-from toolkit.core.io import atomic_write_bytes
+from toolkit.core.io import atomic_write_bytes, safe_component
+from toolkit.core.locks import ExclusiveLock
 from toolkit.evaluation import schema
 from toolkit.report_site import figures, frames
 
@@ -47,6 +58,8 @@ class ReportSource:
     report: dict
     results: Optional[Path]
     label: str = ""
+    #: per run, the enhancer (name, parameters) its run.json records, checked (:func:`_run_enhancer`)
+    enhancers: dict = field(default_factory=dict)
 
 
 @dataclass
@@ -89,7 +102,7 @@ def resolve_sources(items: list[Path], results: Optional[list[Path]] = None,
         if schema.is_comparison(data):
             compares.append(CompareSource(item, schema.check_comparison(data, item)))
         else:
-            reports.append(ReportSource(item, schema.check_report(data, item), None))
+            reports.append(ReportSource(item, check_names(schema.check_report(data, item), item), None))
     if results and len(results) > len(reports):
         raise ToolkitError(f"{len(results)} --results folders for {len(reports)} report(s)")
     for i, source in enumerate(reports):
@@ -113,7 +126,7 @@ def _label(sources: list, base: Callable) -> None:
     taken, so ``rendered``, ``rendered-2``, ``rendered`` stay three."""
     taken: set[str] = set()
     for source in sources:
-        label = re.sub(r"[^A-Za-z0-9_.-]+", "-", base(source)).strip("-.")[:FILE_NAME_CHARS] or "report"
+        label = file_name(base(source) or "report")
         candidate, n = label, 1
         while candidate in taken:
             n += 1
@@ -127,25 +140,80 @@ _HASHED = re.compile(r".*-[0-9a-f]{6}")
 
 
 def file_name(name: str) -> str:
-    """``name`` (a sequence, attribute or enhancer, from dataset files) as a file name that needs no
-    URL escaping: other characters become ``_``, a long name is cut to :data:`FILE_NAME_CHARS`, and
-    then a short hash of the whole name keeps two names apart. A name that already ends like a hash
-    (``a_b-7dbde9``) gets one too, so it cannot meet the file name of ``a b``."""
+    """``name`` (a sequence, attribute, enhancer or report label) as a file name that needs no URL
+    escaping: the one place the site makes a file or folder name from a name. Other characters
+    become ``_``, a long name is cut to :data:`FILE_NAME_CHARS`, and then a short hash of the whole
+    name keeps two names apart. A name that already ends like a hash (``a_b-7dbde9``) gets one too,
+    so it cannot meet the file name of ``a b``."""
     safe = re.sub(r"[^A-Za-z0-9_.-]", "_", name).lstrip(".") or "_"
     if safe == name and len(name) <= FILE_NAME_CHARS and not _HASHED.fullmatch(name):
         return name
     return f"{safe[:FILE_NAME_CHARS]}-{hashlib.sha1(name.encode('utf-8', 'surrogatepass')).hexdigest()[:6]}"
 
 
+def check_names(report: dict, path: Path) -> dict:
+    """``report`` (checked by :mod:`toolkit.evaluation.schema`) if every name in it passes the one
+    file-name rule, else one line naming the file and the field, before the site builds any path
+    from one. Names of a run's folders and files (dataset, run, sequence) keep the runner's length
+    bound; the others (tracker, enhancer, attribute) may be long: :func:`file_name` shortens them."""
+    passed: set[tuple[str, bool]] = set()
+
+    def check(name, where: str, what: str, bounded: bool) -> None:
+        if (name, bounded) in passed:
+            return
+        try:
+            safe_component(name, what, **({} if bounded else {"max_bytes": None}))
+        except ToolkitError as exc:
+            raise ToolkitError(f"{where}: {exc.message}", path) from None
+        passed.add((name, bounded))
+
+    check(report["dataset"]["name"], "dataset.name", "dataset", True)
+    if "day_report" in report:
+        check(report["day_report"]["dataset"], "day_report.dataset", "dataset", True)
+    for attribute in report.get("attribute_sequences", {}):
+        check(attribute, "attribute_sequences", "attribute", False)
+    for run, r in report["runs"].items():
+        check(run, "runs", "run", True)
+        check(r["tracker"], f"runs.{run}.tracker", "tracker", False)
+        if r["enhancer"] is not None:
+            check(r["enhancer"], f"runs.{run}.enhancer", "enhancer", False)
+        for sequence in [*r["per_sequence"], *r.get("length_adjustments", {})]:
+            check(sequence, f"runs.{run}.per_sequence", "sequence", True)
+        for attribute in r["attributes"]:
+            check(attribute, f"runs.{run}.attributes", "attribute", False)
+    for i, g in enumerate(report["gains"]):
+        check(g["tracker"], f"gains[{i}].tracker", "tracker", False)
+        check(g["enhancer"], f"gains[{i}].enhancer", "enhancer", False)
+        check(g["subset"], f"gains[{i}].subset", "attribute", False)
+    return report
+
+
 # -- formatting --------------------------------------------------------------------------------------
+def isolated(name) -> Markup:
+    """``name`` (a run, tracker, enhancer, dataset, sequence, attribute, label or path, all supplied
+    by the user) as escaped HTML in a ``<bdi>``: a right-to-left override or other bidi control in
+    it reorders only its own text, never the page's around it."""
+    return Markup("<bdi>%s</bdi>") % str(name)
+
+
+def isolated_text(name) -> str:
+    """``name`` between FIRST STRONG ISOLATE and POP DIRECTIONAL ISOLATE (U+2068, U+2069), the
+    plain-text ``<bdi>``, for where no element can go: an attribute's value, the page title."""
+    return f"\u2068{name}\u2069"
+
+
 def _finite(value) -> bool:
     return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
 
 
 def cell(value, kind: str = "score", href: Optional[str] = None, heat: bool = False, interval=None) -> dict:
-    """A table cell: display text, sort key (numbers sort as numbers; missing values last), style."""
+    """A table cell: display text, sort key (numbers sort as numbers; missing values last), style. A
+    string is a name (a list: several), shown :func:`isolated`."""
+    if isinstance(value, list):
+        return {"text": Markup(" ").join(isolated(v) for v in value), "sort": " ".join(value), "href": href,
+                "style": None}
     if isinstance(value, str):
-        return {"text": value, "sort": value, "href": href, "style": None}
+        return {"text": isolated(value), "sort": value, "href": href, "style": None}
     if not _finite(value):
         return {"text": "–", "sort": "", "href": href, "style": None}
     text = {"score": f"{value:.3f}", "gain": f"{value:+.3f}", "pct": f"{value:+.2f} %", "share": f"{100 * value:.0f} %",
@@ -232,7 +300,7 @@ def per_sequence_tables(report: dict, attributes: dict[str, list[str]], linked: 
     out = []
     for metric, title in (("success_auc", "success AUC"), ("precision_20px", "precision @20 px")):
         columns = [("sequence", "text"), ("attributes", "text")] + [(run, "number") for run in runs]
-        rows = [[cell(n, href=f"seq/{file_name(n)}.html" if n in linked else None), cell(" ".join(attributes.get(n, [])))]
+        rows = [[cell(n, href=f"seq/{file_name(n)}.html" if n in linked else None), cell(attributes.get(n, []))]
                 + [cell(report["runs"][r]["per_sequence"][n][metric], heat=True) for r in runs] for n in names]
         out.append(table(f"per-sequence-{metric}", columns, rows, f"{title} of every run on each sequence"))
     return out
@@ -245,19 +313,26 @@ def _sequence_attributes(report: dict, dataset) -> dict[str, list[str]]:
 
 
 def _run_meta(results: Optional[Path], run: str) -> dict:
+    """The run.json of ``run`` ({} without one), its names through the one file-name rule."""
     path = results / run / "run.json" if results else None
     if path and path.is_file():
         meta = schema.read_json(path, "run.json")
         if not isinstance(meta, dict):
             raise ToolkitError("not a run.json written by `toolkit run` (not a JSON object)", path)
+        for key in ("dataset", "tracker", "enhancer"):
+            if meta.get(key) is not None:
+                try:
+                    safe_component(meta[key], key)
+                except ToolkitError as exc:
+                    raise ToolkitError(f"{key}: {exc.message}", path) from None
         return meta
     return {}
 
 
 def _run_enhancer(source: ReportSource, run: str) -> Optional[tuple[str, dict]]:
     """The enhancer (name, parameters) that ``run`` recorded in its run.json (else the report's name
-    for it), checked before it names a cache folder or is built: a registered enhancer, parameters its
-    constructor admits. None for the identity."""
+    for it), checked before anything is written: a registered enhancer, parameters its constructor
+    admits. None for the identity."""
     from toolkit.core.params import check_parameters
     from toolkit.core.registry import ENHANCERS, FILE_PARAMETERS
 
@@ -291,7 +366,7 @@ def build_report_pages(source: ReportSource, prefix: str, files: dict[str, bytes
         for kind in ("success", "precision"):
             name = f"plots/{kind}_{file_name(group)}.svg"
             files[prefix + name] = figures.curve_svg(report, group, kind).encode()
-            plots.append({"src": name, "alt": f"{kind} plot, {group}", "group": group})
+            plots.append({"src": name, "alt": f"{kind} plot, {isolated_text(group)}", "group": group})
 
     dataset, why_not = (None, "no result folders found (pass --results)") if source.results is None else \
         frames.load_report_dataset(report)
@@ -367,7 +442,7 @@ def _sequence_page(source: ReportSource, seq, dataset, prefix: str, files: dict[
 
     enhancers: dict[tuple, frames.EnhancedViews] = {}
     for run in report["runs"]:
-        enhancer = _run_enhancer(source, run)
+        enhancer = source.enhancers.get(run)
         if enhancer is not None:
             key = (enhancer[0], json.dumps(enhancer[1], sort_keys=True, default=str))
             enhancers.setdefault(key, frames.EnhancedViews(*enhancer))
@@ -383,11 +458,12 @@ def _sequence_page(source: ReportSource, seq, dataset, prefix: str, files: dict[
             src = f"img/{file_name(seq.name)}/f{frame:06d}_{file_name(name)}.jpg"
             if prefix + src not in files:
                 files[prefix + src] = views_of.thumbnail(dataset.root, seq, frame)
-            views.append({"title": f"enhanced: {name}", "src": src})
+            views.append({"title": "enhanced:", "name": name, "src": src})
         values = {run: float(overlaps[run][frame]) for run in report["runs"]}
         best, worst = max(values, key=values.get), min(values, key=values.get)
         thumbs.append({"frame": frame, "views": views, **overlay(frame),
-                       "note": f"IoU from {values[worst]:.2f} ({worst}) to {values[best]:.2f} ({best})"})
+                       "note": Markup("IoU from %.2f (%s) to %.2f (%s)") % (values[worst], isolated(worst),
+                                                                            values[best], isolated(best))})
     scrub_frames = frames.scrub_frames(n, scrub)
     scrubber = {"frames": scrub_frames, "src": [night(f, frames.SCRUB_SIDE, "s") for f in scrub_frames],
                 "gt": [_box(seq.ground_truth[f]) for f in scrub_frames],
@@ -399,7 +475,7 @@ def _sequence_page(source: ReportSource, seq, dataset, prefix: str, files: dict[
                      cell(r["per_sequence"][seq.name]["precision_20px"], heat=True),
                      cell(r["per_sequence"][seq.name].get("norm_precision_0.20"), heat=True),
                      cell(float(np.nanmean(overlaps[run])) if n else None, heat=True)]
-                    for run, r in report["runs"].items()], f"Every run on {seq.name}")
+                    for run, r in report["runs"].items()], Markup("Every run on %s") % isolated(seq.name))
     attrs = sorted(a for a, v in seq.attributes.items() if v)
     return Page(f"{prefix}seq/{file_name(seq.name)}.html", "sequence.html",
                 {"sequence": seq.name, "frames": n, "attributes_of": attrs, "size": [width, height],
@@ -435,8 +511,9 @@ def build_compare_page(source: CompareSource, prefix: str, files: dict[str, byte
         rows.append(row)
     return Page(prefix + "index.html", "compare.html",
                 {"result": result, "label": source.label, "source_path": str(source.path), "nav": nav,
-                 "table": table("compare", columns, rows, f"{result['metric']}, paired over sequences "
-                                                          f"({result['method']}, {result['resamples']} resamples)")})
+                 "table": table("compare", columns, rows,
+                                Markup("%s, paired over sequences (%s, %d resamples)")
+                                % (result["metric"], isolated(result["method"]), result["resamples"]))})
 
 
 # -- writing -----------------------------------------------------------------------------------------
@@ -446,6 +523,8 @@ def _environment():
     env = jinja2.Environment(loader=jinja2.FileSystemLoader(str(PACKAGE / "templates")),
                              autoescape=jinja2.select_autoescape(["html"]), undefined=jinja2.StrictUndefined,
                              trim_blocks=True, lstrip_blocks=True)
+    env.filters["bdi"] = isolated
+    env.filters["isolated"] = isolated_text
     return env
 
 
@@ -454,8 +533,20 @@ def build_site(reports: list[ReportSource], compares: list[CompareSource], out: 
     """Write the site to ``out`` (replacing a previous one whole) and return its ``index.html``."""
     if not reports and not compares:
         raise ToolkitError("nothing to report: give a report.json or a compare.json")
-    out = Path(out)
+    out = Path(out).absolute()
+    for s in reports:  # every name checked before anything is written, the lock file included
+        check_names(s.report, s.path)
+        s.enhancers = {run: _run_enhancer(s, run) for run in s.report["runs"]} if s.results else {}
     _check_target(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    with ExclusiveLock(out.parent / f".{out.name}.lock", "another `toolkit report` is building this site "
+                                                          f"(it holds .{out.name}.lock beside it); wait for it "
+                                                          "to finish, or use another --out", out):
+        return _build_site(reports, compares, out, strip, scrub, log)
+
+
+def _build_site(reports: list[ReportSource], compares: list[CompareSource], out: Path, strip: int, scrub: int,
+                log: Callable[[str], None]) -> Path:
     start = time.perf_counter()
     entries = [("report", s) for s in reports] + [("compare", s) for s in compares]
     prefixes = {}
@@ -499,25 +590,26 @@ def _check_target(out: Path) -> None:
 
 
 def _write_swapped(out: Path, files: dict[str, bytes]) -> None:
-    """Write ``files`` into a fresh sibling folder, then put it in place of ``out``.
+    """Write ``files`` into a fresh sibling folder, then swap it in whole for ``out`` (the caller
+    holds the site's lock, so no other build is writing beside it).
 
-    The old site is moved aside before the new one is renamed in and only removed after: a crash
-    before the first rename leaves the old site untouched, one between the two renames leaves it in
-    the ``.<name>.old-*`` folder beside (and the next build cleans such leftovers)."""
-    out = out.absolute()
+    Where the kernel can (Linux's ``renameat2`` with ``RENAME_EXCHANGE``), the new site and the old
+    change places in one step, so ``out`` holds one complete site at every moment. Elsewhere the old
+    site is moved aside first and removed after: a crash between the two renames leaves it in the
+    ``.<name>.old-*`` folder beside, which the next build removes (with the lock held, leftovers are
+    no running build's)."""
     _check_target(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.new-", dir=out.parent))
     try:
         for rel, data in files.items():
             atomic_write_bytes(tmp / rel, data)
         os.chmod(tmp, 0o755)  # mkdtemp makes it owner-only; a site is for reading
-        old = None
-        if out.exists():
+        if not out.exists():
+            os.rename(tmp, out)
+        elif not _exchange(tmp, out):  # after an exchange ``tmp`` holds the old site, removed below
             old = Path(tempfile.mkdtemp(prefix=f".{out.name}.old-", dir=out.parent))
             os.rename(out, old / "site")
-        os.rename(tmp, out)
-        if old is not None:
+            os.rename(tmp, out)
             shutil.rmtree(old, ignore_errors=True)
     finally:
         if tmp.exists():
@@ -525,3 +617,24 @@ def _write_swapped(out: Path, files: dict[str, bytes]) -> None:
     for pattern in (f".{out.name}.old-*", f".{out.name}.new-*"):  # left by builds that were killed
         for leftover in out.parent.glob(pattern):
             shutil.rmtree(leftover, ignore_errors=True)
+
+
+def _exchange(a: Path, b: Path) -> bool:
+    """Swap the folders ``a`` and ``b`` atomically; False where the system cannot (not Linux, an old
+    kernel or C library, a file system without ``RENAME_EXCHANGE``)."""
+    if not sys.platform.startswith("linux"):
+        return False
+    import ctypes
+
+    try:
+        renameat2 = ctypes.CDLL(None, use_errno=True).renameat2
+    except (OSError, AttributeError):
+        return False
+    renameat2.argtypes = [ctypes.c_int, ctypes.c_char_p, ctypes.c_int, ctypes.c_char_p, ctypes.c_uint]
+    at_cwd, rename_exchange = -100, 2  # AT_FDCWD, RENAME_EXCHANGE (linux/fcntl.h, linux/fs.h)
+    if renameat2(at_cwd, os.fsencode(a), at_cwd, os.fsencode(b), rename_exchange) == 0:
+        return True
+    error = ctypes.get_errno()
+    if error in (errno.ENOSYS, errno.EINVAL, errno.ENOTSUP):
+        return False
+    raise OSError(error, os.strerror(error), str(b))

@@ -49,7 +49,10 @@ def load_report_dataset(report: dict, root_override: Optional[Path] = None):
             dataset = load_data_seq_layout(name, root)
         else:
             return None, f"dataset {name} is not registered and its root {root} has no anno/"
-        return dataset.select([n for n in names if n in {s.name for s in dataset.sequences}] or None), None
+        present = [n for n in names if n in {s.name for s in dataset.sequences}]
+        if not present:  # select(None) would mean every sequence, none of them scored in this report
+            return None, f"the dataset {name} found here holds none of the report's sequences"
+        return dataset.select(present), None
     except ToolkitError as exc:
         return None, str(exc)
 
