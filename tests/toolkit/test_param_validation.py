@@ -136,8 +136,10 @@ def test_the_checker_admits_what_the_signature_admits():
 
 
 @pytest.mark.parametrize("meta, message", [
-    ({"enhancer": "../../outside", "enhancer_params": {}}, "enhancer '../../outside' is not a registered enhancer"),
-    ({"enhancer": ["lime"]}, "enhancer ['lime'] is not a registered enhancer"),
+    ({"enhancer": "../../outside", "enhancer_params": {}},  # the one file-name rule, before the registry
+     "enhancer: enhancer name '../../outside' cannot be a file or folder name: it holds a path separator"),
+    ({"enhancer": ["lime"]}, "enhancer: enhancer name ['lime'] cannot be a file or folder name: it is not a string"),
+    ({"enhancer": "kcf_\u202eemil"}, "enhancer 'kcf_\\u202eemil' is not a registered enhancer"),
     ({"enhancer": "lime", "enhancer_params": {"alpha": "abc"}}, "run r: enhancer lime: parameter alpha='abc' must be"),
     ({"enhancer": "lime", "enhancer_params": {"alpha": None, "gamma": 1}}, "alpha=None must be a number"),
     ({"enhancer": "lime", "enhancer_params": [1]}, "run r: enhancer_params is not an object"),

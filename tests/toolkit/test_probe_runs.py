@@ -1,5 +1,6 @@
 """Probe of the run/results side with hostile names, stale or foreign run folders, a planted Ray
-weights copy and killed runs: one row per case, each pinning what the toolkit must do.
+weights copy and killed runs, and of the report site with hostile names in report.json and run.json
+and two builds into one folder: one row per case, each pinning what the toolkit must do.
 
 Every row ran against the code before its fix and failed there (the ``before`` column says how);
 the rows marked ``kept`` already behaved and are pinned so they stay so. Extend the table, not the
@@ -8,13 +9,18 @@ module: add a :class:`Case` with a check function.
 
 from __future__ import annotations
 
+import copy
 import dataclasses
+import html
 import json
 import os
+import re
+import shutil
 import signal
 import subprocess
 import sys
 import time
+from html.parser import HTMLParser
 from pathlib import Path
 from typing import Callable
 
@@ -43,8 +49,9 @@ class Case:
 class Ctx:
     """What a check gets: a scratch folder, captured output, monkeypatch, the small rendered dataset."""
 
-    def __init__(self, tmp_path: Path, capsys, monkeypatch, small):
+    def __init__(self, tmp_path: Path, capsys, monkeypatch, small, request=None):
         self.tmp, self.capsys, self.monkeypatch, self.small = tmp_path, capsys, monkeypatch, small
+        self.request = request  # for fixtures only some rows need (``site_runs``)
 
     def one_line_error(self, argv: list[str], *fragments: str) -> str:
         assert main(argv) == 2
@@ -403,6 +410,266 @@ def check_kill9_rerun_byte_identical(c: Ctx):
         assert (folder / result.name).read_bytes() == result.read_bytes(), result.name
 
 
+# -- the report site: names from report.json / run.json, concurrent builds ---------------------------
+def _site_runs(c: Ctx) -> tuple[Path, Path, dict]:
+    return c.request.getfixturevalue("site_runs")
+
+
+def _rename(mapping: dict, old: str, new: str) -> dict:
+    return {(new if k == old else k): v for k, v in mapping.items()}
+
+
+def _plant(field: str, name: str) -> Callable:
+    """A change of the scored report (and its runs folder) that puts ``name`` where ``field`` reads it."""
+    def change(report: dict, runs: Path, root: Path) -> None:
+        lime = report["runs"]["kcf_lime"]
+        if field in ("run.json enhancer", "run.json tracker"):
+            record = {"tracker": "kcf", "enhancer": "identity", "enhancer_params": {}, "dataset": "uavdark135"}
+            record[field.split()[1]] = name
+            (runs / "kcf_lime" / "run.json").write_text(json.dumps(record))
+        elif field in ("enhancer", "tracker"):
+            lime[field] = name
+        elif field == "dataset":
+            report["dataset"]["name"] = name
+        elif field == "run":
+            report["runs"] = _rename(report["runs"], "kcf_lime", name)
+            for row in report["gains"]:
+                row["run"] = name if row["run"] == "kcf_lime" else row["run"]
+        elif field == "sequence":
+            for run in report["runs"].values():
+                run["per_sequence"] = _rename(run["per_sequence"], "seq1", name)
+        elif field == "sequence, on disk too":
+            (root / "data_seq" / "seq1").rename(root / "data_seq" / name)
+            (root / "anno" / "seq1.txt").rename(root / "anno" / f"{name}.txt")
+            for folder in ("kcf_identity", "kcf_lime"):
+                (runs / folder / "seq1.txt").rename(runs / folder / f"{name}.txt")
+            for run in report["runs"].values():
+                run["per_sequence"] = _rename(run["per_sequence"], "seq1", name)
+        elif field == "attribute":
+            report["attribute_sequences"] = _rename(report["attribute_sequences"], "IV", name)
+            for run in report["runs"].values():
+                run["attributes"] = _rename(run["attributes"], "IV", name)
+            for row in report["gains"]:
+                row["subset"] = name if row["subset"] == "IV" else row["subset"]
+        else:
+            raise AssertionError(field)
+    return change
+
+
+def _report(c: Ctx, change: Callable) -> tuple[int, str, Path, set[Path]]:
+    """``toolkit report`` of a changed copy of the scored report: (exit code, stderr, --out, files written)."""
+    root, runs, report = _site_runs(c)
+    box = c.tmp / "box"
+    shutil.copytree(root, box / "data")
+    shutil.copytree(runs, box / "runs")
+    report = copy.deepcopy(report)
+    report["dataset"]["root"] = str(box / "data")
+    change(report, box / "runs", box / "data")
+    (box / "runs" / "report.json").write_text(json.dumps(report))
+    before = _files(c.tmp)
+    out = box / "a" / "site"
+    code = main(["report", str(box / "runs"), "--out", str(out)])
+    return code, c.capsys.readouterr().err, out, _files(c.tmp) - before
+
+
+def check_site_name_refused(field: str, name: str, problem: str) -> Callable:
+    """Refused in one line naming the file and the field, before anything is written (no lock file either)."""
+    source, where = (("kcf_lime/run.json", field.split()[1]) if field.startswith("run.json") else
+                     ("report.json", {"enhancer": "runs.kcf_lime.enhancer", "tracker": "runs.kcf_lime.tracker",
+                                      "dataset": "dataset.name", "run": "runs", "attribute": "attribute_sequences",
+                                      "sequence": "runs.kcf_identity.per_sequence"}[field]))
+
+    def check(c: Ctx):
+        code, err, out, written = _report(c, _plant(field, name))
+        assert code == 2 and err.count("\n") == 1, err
+        assert err.startswith(f"toolkit: error: {c.tmp / 'box' / 'runs' / source}: {where}: "), err
+        assert problem in err and written == set() and not out.parent.exists(), err
+    return check
+
+
+def check_site_enhancer_unregistered(field: str, name: str) -> Callable:
+    def check(c: Ctx):
+        code, err, out, written = _report(c, _plant(field, name))
+        assert code == 2 and err.count("\n") == 1 and "is not a registered enhancer" in err, err
+        assert written == set()
+    return check
+
+
+#: the bidi controls that reorder text (LRE, RLE, PDF, LRO, RLO, LRI, RLI, FSI, PDI, LRM, RLM, ALM)
+_BIDI = re.compile("[\u202a-\u202e\u2066-\u2069\u200e\u200f\u061c]")
+_VOID = {"meta", "link", "img", "input", "br", "hr", "rect", "line", "path"}
+
+
+class _BidiAudit(HTMLParser):
+    """Every bidi control of a page's text lies inside a ``<bdi>``; every one in an attribute (other than
+    ``data-*``, which is never shown) or the title, between U+2068 and U+2069."""
+
+    def __init__(self):
+        super().__init__(convert_charrefs=True)
+        self.open: list[str] = []
+        self.loose: list[str] = []
+
+    def _isolated(self, text: str) -> bool:
+        return not _BIDI.search(re.sub("\u2068[^\u2068\u2069]*\u2069", "", text))
+
+    def handle_starttag(self, tag, attrs):
+        for key, value in attrs:
+            if value and not key.startswith("data-") and not self._isolated(value):
+                self.loose.append(f"<{tag} {key}={value!r}>")
+        if tag not in _VOID:
+            self.open.append(tag)
+
+    def handle_endtag(self, tag):
+        if tag in self.open:
+            del self.open[len(self.open) - 1 - self.open[::-1].index(tag):]
+
+    def handle_data(self, data):
+        if not _BIDI.search(data) or "script" in self.open or "bdi" in self.open:
+            return
+        if "title" in self.open and self._isolated(data):
+            return
+        self.loose.append(f"{'/'.join(self.open)}: {data!r}")
+
+
+def _stub_figure(*args, **kwargs) -> str:
+    return '<svg xmlns="http://www.w3.org/2000/svg"/>'
+
+
+def check_site_name_isolated(field: str, name: str, raw: str = "") -> Callable:
+    """The site is built (exit 0, everything under --out) and ``name`` is on its pages (escaped), isolated,
+    its links resolving and its file names short; ``raw``: text that must not be on any page. The
+    figures are stubbed: matplotlib draws a name's glyphs as paths, with no bidi reordering."""
+    def check(c: Ctx):
+        from toolkit.report_site import figures
+
+        for figure in ("curve_svg", "iou_svg"):
+            c.monkeypatch.setattr(figures, figure, _stub_figure)
+        code, err, out, written = _report(c, _plant(field, name))
+        assert code == 0, err
+        if field == "sequence, on disk too":  # its own page, audited with the rest
+            assert len(list((out / "seq").glob("*.html"))) == 1
+        assert written and all(out in p.parents or p == out.parent / ".site.lock" for p in written), written
+        pages = {p: p.read_text() for p in out.rglob("*.html")}
+        assert any(html.escape(name, quote=False) in text for text in pages.values()), f"{name!r} is on no page"
+        for page, text in pages.items():
+            audit = _BidiAudit()
+            audit.feed(text)
+            assert not audit.loose, f"{page.relative_to(out)}: {audit.loose[:3]}"
+            if raw:
+                assert raw not in text, f"{page}: {raw!r} unescaped"
+        for page in pages:  # and every link still resolves
+            for link in re.findall(r'(?:src|href)="([^"#]+)', pages[page]):
+                assert (page.parent / link).resolve().is_file(), f"{page}: {link}"
+        assert all(len(p.name) <= 120 for p in out.rglob("*")), "a long name became a long file name"
+    return check
+
+
+_PAUSED_BUILD = """
+import sys, time
+from pathlib import Path
+import toolkit.report_site.build as build
+from toolkit.cli import main
+paused, go = Path(sys.argv[1]), Path(sys.argv[2])
+write, calls = build.atomic_write_bytes, []
+def held(path, data):  # the third file of the site, written into its temporary folder: wait there
+    calls.append(path)
+    if len(calls) == 3:
+        paused.touch()
+        while not go.exists():
+            time.sleep(0.02)
+    return write(path, data)
+build.atomic_write_bytes = held
+sys.exit(main(sys.argv[3:]))
+"""
+
+
+def check_site_concurrent_builds(c: Ctx):
+    """Two real `toolkit report` processes into one --out: the second, started while the first writes its
+    temporary folder, is refused in one line and deletes nothing; the first installs a whole site."""
+    _, runs, _ = _site_runs(c)
+    out = c.tmp / "site"
+    argv = ["report", str(runs), "--out", str(out)]
+    env = dict(os.environ, MPLBACKEND="Agg", PYTHONPATH=str(REPO))
+    first = subprocess.Popen([sys.executable, "-c", _PAUSED_BUILD, str(c.tmp / "paused"), str(c.tmp / "go"), *argv],
+                             env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        while not (c.tmp / "paused").exists():
+            assert first.poll() is None, first.communicate()
+            time.sleep(0.02)
+        building = sorted(c.tmp.glob(".site.new-*"))
+        second = subprocess.run([sys.executable, "-m", "toolkit", *argv], env=env, capture_output=True, text=True,
+                                timeout=60)
+        assert second.returncode == 2 and second.stderr.count("\n") == 1, second.stderr
+        assert second.stderr.startswith(f"toolkit: error: {out}: another `toolkit report` is building this site")
+        assert building and sorted(c.tmp.glob(".site.new-*")) == building  # the first's folder kept
+    finally:
+        (c.tmp / "go").touch()
+        _, err = first.communicate(timeout=60)
+    assert first.returncode == 0, err
+    pages = list(out.rglob("*.html"))
+    assert {"index.html", "sequences.html", "seq/seq1.html"} <= {p.relative_to(out).as_posix() for p in pages}
+    for page in pages:
+        for link in re.findall(r'(?:src|href)="([^"#]+)', page.read_text()):
+            assert (page.parent / link).resolve().is_file(), f"{page}: {link}"
+    assert sorted(p.name for p in c.tmp.iterdir() if p.name.startswith(".site")) == [".site.lock"]
+    assert main(argv) == 0  # the lock died with its holder: the next build goes ahead
+
+
+SITE_FIELDS = ("run.json enhancer", "run.json tracker", "enhancer", "tracker", "dataset", "run", "sequence",
+               "attribute")
+#: what main's `toolkit report` did with a refused name in each field (measured; "kept": already refused)
+SITE_BEFORE = {"run.json enhancer": "refused as unregistered, field not named", "run.json tracker": "exit 0",
+               "enhancer": "refused as unregistered, field not named", "tracker": "exit 0, name on the pages",
+               "dataset": "exit 0, read runs/<name> for results", "run": "exit 0, read <results>/<name>/run.json",
+               "sequence": "KeyError traceback", "attribute": "exit 0, hashed file names"}
+REFUSED = [("dotdot", "../../../escaped", "it holds a path separator"),
+           ("absolute", "/abs/escaped", "it is an absolute path"),
+           ("separator", "a/b", "it holds a path separator"),
+           ("nul", "a\0b", "it holds a control character"),
+           ("escape", "a\x1bb", "it holds a control character"),
+           ("dots", "..", "'..' names a folder")]
+SITE_CASES = [Case(f"site-{field.replace('.', '').replace(' ', '-')}-{variant}", f"report: {field} {name!r}",
+                   SITE_BEFORE[field], "one-line error naming file and field, nothing written",
+                   check_site_name_refused(field, name, problem))
+              for field in SITE_FIELDS for variant, name, problem in REFUSED]
+LONG, RLO = "L" * 300, "kcf_\u202eemil"
+SITE_CASES += [
+    Case("site-run-long", "report: run named 300 L", "OSError traceback (File name too long)",
+         "refused: longer than 200 bytes", check_site_name_refused("run", LONG, "longer than 200 bytes")),
+    Case("site-sequence-long", "report: sequence named 300 L", "KeyError traceback", "refused: longer than 200 bytes",
+         check_site_name_refused("sequence", LONG, "longer than 200 bytes")),
+    Case("site-dataset-long", "report: dataset named 300 L", "exit 0", "refused: longer than 200 bytes",
+         check_site_name_refused("dataset", LONG, "longer than 200 bytes")),
+    Case("site-runjson-enhancer-long", "run.json: enhancer named 300 L", "refused as unregistered, field not named",
+         "refused: longer than 200 bytes", check_site_name_refused("run.json enhancer", LONG, "longer than 200")),
+    Case("site-enhancer-long", "report: enhancer named 300 L", "refused as unregistered (kept)",
+         "refused as unregistered", check_site_enhancer_unregistered("enhancer", LONG)),
+    Case("site-attribute-long", "report: attribute named 300 L", "exit 0 (hashed, an earlier fix; kept)",
+         "site built, its file names shortened", check_site_name_isolated("attribute", LONG)),
+    Case("site-tracker-long", "report: tracker named 300 L", "exit 0 (kept)", "site built",
+         check_site_name_isolated("tracker", LONG)),
+    Case("site-enhancer-rlo", "report: enhancer kcf_<RLO>emil", "refused as unregistered (kept)",
+         "refused as unregistered", check_site_enhancer_unregistered("enhancer", RLO)),
+    Case("site-tracker-rlo-isolated", "report: tracker kcf_<RLO>emil", "exit 0, RLO loose in the page text",
+         "exit 0, every RLO inside <bdi> (U+2068..U+2069 in attributes, titles)", check_site_name_isolated("tracker", RLO)),
+    Case("site-run-rlo-isolated", "report: run kcf_<RLO>emil", "exit 0, RLO loose in the tables and nav",
+         "exit 0, isolated", check_site_name_isolated("run", RLO)),
+    Case("site-dataset-rlo-isolated", "report: dataset kcf_<RLO>emil", "exit 0, RLO loose in headings and nav",
+         "exit 0, isolated", check_site_name_isolated("dataset", RLO)),
+    Case("site-attribute-rlo-isolated", "report: attribute kcf_<RLO>emil", "exit 0, RLO loose in text and alt",
+         "exit 0, isolated", check_site_name_isolated("attribute", RLO)),
+    Case("site-sequence-rlo-isolated", "a sequence s<RLO>1 on disk and in the report", "exit 0, RLO loose in "
+         "its page's heading and title", "exit 0, isolated", check_site_name_isolated("sequence, on disk too", "s\u202e1")),
+    Case("site-sequence-not-in-dataset", "report: sequences the dataset found lacks", "KeyError traceback",
+         "exit 0, no sequence pages", check_site_name_isolated("sequence", RLO)),
+    Case("site-html-in-name-escaped", "report: tracker <img src=x onerror=alert(1)>", "exit 0, escaped (kept)",
+         "exit 0, escaped", check_site_name_isolated("tracker", "<img src=x onerror=alert(1)>", "<img src=x")),
+    Case("site-concurrent-builds", "two `toolkit report` processes into one --out", "both exit 0; the second "
+         "deleted the first's temporary folder: 16 of 18 files, 2 broken links", "the second refused in one line, "
+         "deletes nothing; one whole site", check_site_concurrent_builds),
+]
+
+
 CASES = [
     Case("name-dotdot", "run --name ../../x", "wrote RESULTS/../x/<dataset>/…", "one-line error, nothing written",
          check_name_dotdot),
@@ -446,6 +713,7 @@ CASES = [
          "exit 143, one line, workers stopped, nothing partial", check_sigterm_stops_cleanly),
     Case("kill9-rerun-identical", "kill -9, then rerun (kept)", "byte-identical", "byte-identical",
          check_kill9_rerun_byte_identical),
+    *SITE_CASES,
 ]
 
 
@@ -454,6 +722,21 @@ def small():
     return create_dataset("rendered", sequences=2, frames=20)
 
 
+@pytest.fixture(scope="module")
+def site_runs(tmp_path_factory):
+    """A scored uavdark135 root (one 8-frame sequence, attribute IV) and its runs kcf_identity and
+    kcf_lime, the latter's enhancer left out of the report: the site rows are about names, not LIME."""
+    root, runs = _eval_root(tmp_path_factory.mktemp("site"), "attributes.json", {"seq1": {"IV": True}})
+    (runs / "kcf_lime").mkdir()
+    (runs / "kcf_lime" / "seq1.txt").write_text("".join(f"{13 + k},{12 + k},20,16\n" for k in range(8)))
+    assert main(["eval", "--dataset", "uavdark135", "--root", str(root), "--results", str(runs)]) == 0
+    report = json.loads((runs / "report.json").read_text())
+    assert report["attribute_sequences"] == {"IV": 1} and {g["subset"] for g in report["gains"]} == {"ALL", "IV"}
+    report["runs"]["kcf_lime"]["enhancer"] = None
+    (runs / "report.json").write_text(json.dumps(report))
+    return root, runs, report
+
+
 @pytest.mark.parametrize("case", CASES, ids=[case.id for case in CASES])
-def test_probe(case, tmp_path, capsys, monkeypatch, small):
-    case.check(Ctx(tmp_path, capsys, monkeypatch, small))
+def test_probe(case, tmp_path, capsys, monkeypatch, small, request):
+    case.check(Ctx(tmp_path, capsys, monkeypatch, small, request))
