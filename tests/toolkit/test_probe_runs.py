@@ -615,6 +615,28 @@ def check_site_concurrent_builds(c: Ctx):
     assert main(argv) == 0  # the lock died with its holder: the next build goes ahead
 
 
+def check_site_swapped_whole(c: Ctx):
+    """A rebuild replaces the site whole, by one atomic exchange or, where the system has none, by two
+    renames: each time every link resolves, no file of the old site stays, nothing is left beside."""
+    from toolkit.report_site import build, figures
+
+    for figure in ("curve_svg", "iou_svg"):
+        c.monkeypatch.setattr(figures, figure, _stub_figure)
+    _, runs, _ = _site_runs(c)
+    out = c.tmp / "site"
+    for exchange in (None, "exchange", "two renames"):  # None: the first build, nothing to replace
+        if exchange == "two renames":
+            c.monkeypatch.setattr(build, "_exchange", lambda a, b: False)
+        if exchange is not None:
+            (out / "stale.txt").write_text("of the old site")
+        assert main(["report", str(runs), "--out", str(out)]) == 0
+        assert not (out / "stale.txt").exists(), exchange
+        for page in out.rglob("*.html"):
+            for link in re.findall(r'(?:src|href)="([^"#]+)', page.read_text()):
+                assert (page.parent / link).resolve().is_file(), f"{exchange}: {page}: {link}"
+        assert sorted(p.name for p in c.tmp.iterdir()) == [".site.lock", "site"], exchange
+
+
 SITE_FIELDS = ("run.json enhancer", "run.json tracker", "enhancer", "tracker", "dataset", "run", "sequence",
                "attribute")
 #: what main's `toolkit report` did with a refused name in each field (measured; "kept": already refused)
@@ -664,6 +686,9 @@ SITE_CASES += [
          "exit 0, no sequence pages", check_site_name_isolated("sequence", RLO)),
     Case("site-html-in-name-escaped", "report: tracker <img src=x onerror=alert(1)>", "exit 0, escaped (kept)",
          "exit 0, escaped", check_site_name_isolated("tracker", "<img src=x onerror=alert(1)>", "<img src=x")),
+    Case("site-swapped-whole", "rebuild over a site, with and without renameat2's exchange", "two renames "
+         "(kept: whole, nothing left beside)", "one atomic exchange where Linux has it, else two renames",
+         check_site_swapped_whole),
     Case("site-concurrent-builds", "two `toolkit report` processes into one --out", "both exit 0; the second "
          "deleted the first's temporary folder: 16 of 18 files, 2 broken links", "the second refused in one line, "
          "deletes nothing; one whole site", check_site_concurrent_builds),

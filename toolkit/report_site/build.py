@@ -151,21 +151,28 @@ def file_name(name: str) -> str:
     return f"{safe[:FILE_NAME_CHARS]}-{hashlib.sha1(name.encode('utf-8', 'surrogatepass')).hexdigest()[:6]}"
 
 
+def _check_name(name, where: str, what: str, path: Path, bounded: bool = True) -> None:
+    """``name``, read at field ``where`` of the file ``path``, through the one file-name rule
+    (:func:`toolkit.core.io.safe_component`), else one line naming the file and the field.
+    ``bounded``: the name is one of a run's folders or files, so it keeps the runner's length bound;
+    other names may be long (:func:`file_name` shortens them)."""
+    try:
+        safe_component(name, what, **({} if bounded else {"max_bytes": None}))
+    except ToolkitError as exc:
+        raise ToolkitError(f"{where}: {exc.message}", path) from None
+
+
 def check_names(report: dict, path: Path) -> dict:
-    """``report`` (checked by :mod:`toolkit.evaluation.schema`) if every name in it passes the one
-    file-name rule, else one line naming the file and the field, before the site builds any path
-    from one. Names of a run's folders and files (dataset, run, sequence) keep the runner's length
-    bound; the others (tracker, enhancer, attribute) may be long: :func:`file_name` shortens them."""
+    """``report`` (checked by :mod:`toolkit.evaluation.schema`) if every name in it passes
+    :func:`_check_name`, before the site builds any path from one: the dataset's, the runs' (bounded,
+    as the folders and files ``toolkit run`` wrote), their sequences', trackers', enhancers' and
+    attributes' (which may be long)."""
     passed: set[tuple[str, bool]] = set()
 
     def check(name, where: str, what: str, bounded: bool) -> None:
-        if (name, bounded) in passed:
-            return
-        try:
-            safe_component(name, what, **({} if bounded else {"max_bytes": None}))
-        except ToolkitError as exc:
-            raise ToolkitError(f"{where}: {exc.message}", path) from None
-        passed.add((name, bounded))
+        if (name, bounded) not in passed:  # a sequence name recurs in every run: check it once
+            _check_name(name, where, what, path, bounded)
+            passed.add((name, bounded))
 
     check(report["dataset"]["name"], "dataset.name", "dataset", True)
     if "day_report" in report:
@@ -321,10 +328,7 @@ def _run_meta(results: Optional[Path], run: str) -> dict:
             raise ToolkitError("not a run.json written by `toolkit run` (not a JSON object)", path)
         for key in ("dataset", "tracker", "enhancer"):
             if meta.get(key) is not None:
-                try:
-                    safe_component(meta[key], key)
-                except ToolkitError as exc:
-                    raise ToolkitError(f"{key}: {exc.message}", path) from None
+                _check_name(meta[key], key, key, path)
         return meta
     return {}
 
