@@ -16,7 +16,8 @@ def add_arguments(sub) -> None:
                                    "with every box; a frame scrubber) and a page per comparison.")
     p.add_argument("inputs", nargs="+", type=Path, metavar="RESULTS_OR_REPORT",
                    help="report.json, compare.json, or a folder holding one")
-    p.add_argument("--out", type=Path, required=True, help="site folder (replaced whole, atomically; while one build writes it, a second is refused)")
+    p.add_argument("--out", type=Path, required=True,
+                   help="site folder (replaced whole, atomically; while one build writes it, a second is refused)")
     p.add_argument("--results", type=Path, action="append", metavar="RUNS_DIR",
                    help="run folders of the i-th report, once per report (default: the report's folder if it "
                         "holds them, else runs/<dataset>)")
