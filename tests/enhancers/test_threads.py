@@ -46,6 +46,7 @@ def test_output_is_the_same_on_one_and_two_threads(name, night_crop, monkeypatch
     (30, 1, 64, 2),  # a container reading its 64-core host's count keeps its threads
 ])
 def test_a_call_uses_no_more_threads_than_idle_cores(running, own, cpus, expected, monkeypatch):
+    monkeypatch.setattr(cores, "_recent_busy", cores.deque(maxlen=3))
     monkeypatch.setattr(cores, "_running_tasks", lambda: running)
     monkeypatch.setattr(cores, "_own_running_threads", lambda: own)
     monkeypatch.setattr(cores.os, "cpu_count", lambda: cpus)
@@ -63,6 +64,15 @@ def test_a_call_uses_no_more_threads_than_idle_cores(running, own, cpus, expecte
     finally:
         torch.set_num_threads(saved[0])
         numba.set_num_threads(saved[1])
+
+
+def test_a_task_runnable_for_an_instant_does_not_take_threads(monkeypatch):
+    samples = iter([1, 1, 2, 2, 2])  # quiet, quiet, then another task runnable for three calls
+    monkeypatch.setattr(cores, "_recent_busy", cores.deque(maxlen=3))
+    monkeypatch.setattr(cores, "_running_tasks", lambda: next(samples))
+    monkeypatch.setattr(cores, "_own_running_threads", lambda: 1)
+    monkeypatch.setattr(cores.os, "cpu_count", lambda: 2)
+    assert [cores.idle_cores(enough=2) for _ in range(5)] == [2, 2, 2, 2, 1]
 
 
 def test_the_counts_are_read_from_this_machine():

@@ -6,8 +6,9 @@ threads end up slower than one (LIME at 287² with one busy process beside it on
 threads, 40 ms on 1; `toolkit bench enhancers` prints the rows). So before each call
 :func:`threads_for_idle_cores` counts the tasks running or waiting to run on the machine
 (``/proc/loadavg``'s fourth field, the scheduler's own count at this instant, less this process's
-running threads) and lowers torch's and numba's thread counts for the call to the cores left idle,
-at least one, restoring them after. Where that count is unavailable (not Linux) nothing changes. A
+running threads; the least of the last three calls', so that a kernel thread runnable for an
+instant is not taken for a busy process) and lowers torch's and numba's thread counts for the call
+to the cores left idle, at least one, restoring them after. Where that count is unavailable (not Linux) nothing changes. A
 container that sees its host's count sees the host's idle cores too, so it keeps its threads, as
 without this.
 
@@ -19,6 +20,7 @@ from __future__ import annotations
 
 import os
 import sys
+from collections import deque
 from contextlib import contextmanager
 from typing import Iterator, Optional
 
@@ -52,17 +54,25 @@ def _running_tasks() -> Optional[int]:
         return None
 
 
+#: the last few counts of other processes' running tasks; a call sees the smallest, so a task that is
+#: runnable for an instant (a kernel thread, a short command) does not cost the next call its threads
+_recent_busy: deque = deque(maxlen=3)
+
+
 def idle_cores(enough: int = 0) -> Optional[int]:
-    """Cores of the machine that no other process is using now (None where unknown). With
-    ``enough``, any count ≥ it may be returned as soon as it is certain: the machine-wide count,
-    which counts the caller, bounds it from below without reading this process's threads (~0.1 ms)."""
+    """Cores of the machine that no other process has been using over the last few calls (None where
+    unknown). With ``enough``, the count is not refined below it when it is certain: the machine-wide
+    count, which counts the caller, bounds the others' from above without reading this process's
+    threads (~0.1 ms)."""
     running = _running_tasks()
     if running is None:
         return None
     cores = os.cpu_count() or 1
-    if enough and cores - (running - 1) >= enough:
-        return cores - (running - 1)
-    return max(0, cores - max(0, running - _own_running_threads()))
+    busy = running - 1
+    if not (enough and cores - busy >= enough):
+        busy = max(0, running - _own_running_threads())
+    _recent_busy.append(busy)
+    return max(0, cores - min(_recent_busy))
 
 
 def _pools() -> list:

@@ -75,7 +75,7 @@ def contention_lines(adapted: Callable[[], object], forced: Callable[[], object]
     (``forced``, the kernels alone) and on ``threads`` threads as a user's call runs them
     (``adapted``: :func:`toolkit.core.cores.threads_for_idle_cores` first), quiet and beside one and
     two busy processes. Medians, not minima: under contention the best call is the one the scheduler
-    happened to leave alone. Each condition's three counts are measured interleaved."""
+    happened to leave alone."""
     import sys
 
     pools = [(m.get_num_threads, m.set_num_threads) for m in (sys.modules.get("torch"), sys.modules.get("numba"))
@@ -89,15 +89,18 @@ def contention_lines(adapted: Callable[[], object], forced: Callable[[], object]
         fn()
         return (time.perf_counter() - start) * 1000
 
-    cases = ((1, forced), (threads, forced), (threads, adapted))
+    # one block per count, the forced one last: a pool left spinning by forced calls would slow the
+    # single-threaded calls measured after it (its threads spin a while before they sleep)
+    cases = ((1, forced), (threads, adapted), (threads, forced))
     lines, quiet = [], None
     try:
         for count in (0, 1, 2):
             with busy_processes(count):
+                ms = []
                 for n, fn in cases:
                     timed(fn, n)
-                samples = [[timed(fn, n) for n, fn in cases] for _ in range(calls)]
-            ms = [median(column) for column in zip(*samples)]
+                    ms.append(median(timed(fn, n) for _ in range(calls)))
+            ms = [ms[0], ms[2], ms[1]]  # printed as 1 thread, forced, adapted
             quiet = quiet or ms
             label = "quiet" if count == 0 else f"{count} busy process{'es' if count > 1 else ''}"
             line = (f"    {label:<18} 1 thread {ms[0]:7.1f} ms   {threads} forced {ms[1]:7.1f} ms   "
