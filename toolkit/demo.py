@@ -41,10 +41,15 @@ QUICK_SEQUENCES = ("car09", "person03")
 #: the committed reports of the default grid (``quick/`` for --quick) that every demo checks itself against
 STORED = Path("results") / "synthdark"
 DEFAULT_OUT = Path("runs") / "demo"
-#: how far a stored score may move (absolute; 5 points on percentages) and still be the same demo: on
-#: another CPU the learned enhancers' convolutions round differently, a few uint8 pixels flip by one
-#: grey level, and CSRT, whose model update amplifies them, ends a short sequence elsewhere
+#: how far a stored score may move (absolute; 5 points on percentages) and still be the same demo
 CHECK_TOLERANCE = 0.05
+#: trackers whose every score (per sequence, per attribute, gains) the demo checks; the others' runs
+#: are checked on their overall scores only. CSRT and NanoTrack turn a one-grey-level difference of an
+#: enhanced frame (another CPU's rounding of the enhancers' convolutions, of onnxruntime's kernels)
+#: into a lost or regained track on a sequence or two: measured on the full demo, up to 0.23 success
+#: AUC on 1-3 of 16 sequences, 0.012 at most overall (README, "The main job"); KCF repeated every
+#: number there
+EVERY_SCORE_CHECKED = ("kcf",)
 
 
 def demo_enhancers(chosen: Optional[list[str]] = None) -> tuple[str, ...]:
@@ -151,8 +156,9 @@ def demo(results: Path = Path("runs"), out: Optional[Path] = None, quick: bool =
 
 def check_against_stored(report: dict, stored: Path) -> Optional[bool]:
     """Print whether the demo's scores equal the committed ones of its grid within
-    :data:`CHECK_TOLERANCE` (the runs this machine could run; timings and curves left out); None
-    where no stored report is here (an installed package without the repository's ``results/``)."""
+    :data:`CHECK_TOLERANCE` (the runs this machine could run; timings and curves left out; every
+    score of the :data:`EVERY_SCORE_CHECKED` trackers' runs, the overall scores of the others');
+    None where no stored report is here (an installed package without the repository's ``results/``)."""
     from toolkit.evaluation.schema import read_report
 
     if not stored.is_file():
@@ -161,14 +167,22 @@ def check_against_stored(report: dict, stored: Path) -> Optional[bool]:
     expected = read_report(stored)
     ran = set(report["runs"])
     unchecked = sorted(set(expected["runs"]) - ran)
-    expected = {**expected, "runs": {k: v for k, v in expected["runs"].items() if k in ran},
-                "gains": [row for row in expected.get("gains", []) if row["run"] in ran]}
-    problems = compare_reports(report, expected, CHECK_TOLERANCE, curves=False)
+
+    def scope(entry: dict) -> dict:
+        every = entry["tracker"] in EVERY_SCORE_CHECKED
+        return entry if every else {k: entry[k] for k in ("tracker", "enhancer", "overall") if k in entry}
+
+    runs = {k: scope(v) for k, v in expected["runs"].items() if k in ran}
+    gains = [row for row in expected.get("gains", []) if row["run"] in ran and row["tracker"] in EVERY_SCORE_CHECKED]
+    current = {**report, "gains": [row for row in report.get("gains", []) if row["tracker"] in EVERY_SCORE_CHECKED]}
+    problems = compare_reports(current, {**expected, "runs": runs, "gains": gains}, CHECK_TOLERANCE, curves=False)
     note = f" (not run here: {', '.join(unchecked)})" if unchecked else ""
     if problems:
         print(f"check FAILED against {stored}: {len(problems)} value(s) moved by more than {CHECK_TOLERANCE:g}{note}")
         for line in problems[:20]:
             print("  " + line)
         return False
-    print(f"check passed: every score of the {len(ran)} runs equals {stored} within {CHECK_TOLERANCE:g}{note}")
+    every = sum(report["runs"][k]["tracker"] in EVERY_SCORE_CHECKED for k in ran)
+    print(f"check passed against {stored} within {CHECK_TOLERANCE:g}: every score of {every} run(s) "
+          f"({', '.join(EVERY_SCORE_CHECKED)}), the overall scores of {len(ran) - every}{note}")
     return True

@@ -71,28 +71,38 @@ def _metric(report: dict, run: str, group: str) -> dict:
 
 
 def curve_plot(report: dict, group: str, kind: str, stem: Path) -> list[Path]:
+    """:func:`curve_figure` as PNG and PDF."""
+    return _save(curve_figure(report, group, kind), stem)
+
+
+def curve_figure(report: dict, group: str, kind: str, size: tuple[float, float] = (6, 4.5), legend_size: int = 8):
+    """pysot's success (``kind="success"``) or precision plot of one attribute group (``ALL``: every
+    sequence), runs sorted by score, each ``[score] name``: the one figure ``toolkit plot`` saves and
+    the results site draws as SVG."""
     styles = _styles(report)
     dataset = report["dataset"]["name"]
     if kind == "success":
-        x, key, score, xlabel, title = np.linspace(0, 1, 21), "success_curve", "success_auc", "Overlap threshold", "Success plots of OPE"
+        x, key, score, xlabel, title = (np.linspace(0, 1, 21), "success_curve", "success_auc", "Overlap threshold",
+                                        "Success plots of OPE")
     else:
-        x, key, score, xlabel, title = np.arange(51), "precision_curve", "precision_20px", "Location error threshold", "Precision plots of OPE"
+        x, key, score, xlabel, title = (np.arange(51), "precision_curve", "precision_20px",
+                                        "Location error threshold (px)", "Precision plots of OPE")
     runs = [r for r in report["runs"] if group == "ALL" or group in report["runs"][r]["attributes"]]
     runs.sort(key=lambda r: -_metric(report, r, group)[score])
-    fig, ax = plt.subplots(figsize=(6, 4.5))
+    fig, ax = plt.subplots(figsize=size)
     for run in runs:
         m = _metric(report, run, group)
         colour, style = styles[run]
-        ax.plot(x, m[key], color=colour, linestyle=style, linewidth=2, label=f"[{m[score]:.3f}] {run}")
-    count = report["dataset"]["sequences"] if group == "ALL" else report["attribute_sequences"].get(group, 0)
-    ax.set_title(f"{title} on {dataset}" + ("" if group == "ALL" else f" — {group} ({count})"))
+        ax.plot(x[:len(m[key])], m[key], color=colour, linestyle=style, linewidth=2, label=f"[{m[score]:.3f}] {run}")
+    count = report["dataset"]["sequences"] if group == "ALL" else report.get("attribute_sequences", {}).get(group, 0)
+    ax.set_title(f"{title} on {dataset} — {group} ({count} sequences)")
     ax.set_xlabel(xlabel)
     ax.set_ylabel("Success rate" if kind == "success" else "Precision")
     ax.set_xlim(x[0], x[-1])
     ax.set_ylim(0, 1)
     ax.grid(True, alpha=0.4)
-    ax.legend(loc="lower left" if kind == "success" else "lower right", fontsize=8)
-    return _save(fig, stem)
+    ax.legend(loc="lower left" if kind == "success" else "lower right", fontsize=legend_size)
+    return fig
 
 
 def gain_chart(report: dict, stem: Path) -> list[Path]:
@@ -139,8 +149,14 @@ def _light_axis(ax, report: dict) -> list[str]:
 
 
 def light_gain_chart(report: dict, stem: Path, weighting: str = "frames") -> list[Path]:
+    """:func:`light_gain_figure` as PNG and PDF."""
+    return _save(light_gain_figure(report, weighting), stem)
+
+
+def light_gain_figure(report: dict, weighting: str = "frames"):
     """Each enhancer's gain over its tracker's baseline per light bin, with the 95 % interval as a band
-    (frames pooled by default; ``weighting="sequences"`` for the per-sequence weighted scores)."""
+    (frames pooled by default; ``weighting="sequences"`` for the per-sequence weighted scores); the
+    one figure the plots and the results site draw."""
     styles = _styles(report)
     fig, axes = plt.subplots(1, 2, figsize=(11, 4.2))
     for ax, short, title in ((axes[0], "success", "Success AUC gain"), (axes[1], "precision", "Precision@20px gain")):
@@ -161,10 +177,15 @@ def light_gain_chart(report: dict, stem: Path, weighting: str = "frames") -> lis
     fig.suptitle(f"Gain over each tracker's baseline by the light on the target on {report['dataset']['name']} "
                  f"({'frames pooled' if weighting == 'frames' else 'per-sequence weighted'}; bands: 95 % over sequences)",
                  fontsize=9)
-    return _save(fig, stem)
+    return fig
 
 
 def light_score_chart(report: dict, stem: Path, weighting: str = "frames") -> list[Path]:
+    """:func:`light_score_figure` as PNG and PDF."""
+    return _save(light_score_figure(report, weighting), stem)
+
+
+def light_score_figure(report: dict, weighting: str = "frames"):
     """Success AUC of every run per light bin."""
     styles = _styles(report)
     fig, ax = plt.subplots(figsize=(6.5, 4.5))
@@ -180,7 +201,7 @@ def light_score_chart(report: dict, stem: Path, weighting: str = "frames") -> li
     ax.set_ylabel("Success AUC")
     ax.set_title(f"Success by the light on the target on {report['dataset']['name']}", fontsize=10)
     ax.legend(fontsize=7, loc="best")
-    return _save(fig, stem)
+    return fig
 
 
 def comparison_chart(result: dict, stem: Path) -> list[Path]:

@@ -93,9 +93,18 @@ def test_the_demo_checks_itself_against_the_stored_report(quick, tmp_path, capsy
     assert check_against_stored(report, EXPECTED) is True
     out = capsys.readouterr().out
     assert "check passed" in out and "not run here: csrt_zerodce, kcf_zerodce, nanotrack_zerodce" in out
+    assert "every score of 3 run(s) (kcf), the overall scores of 6" in out
     moved = json.loads(EXPECTED.read_text())
     moved["runs"]["kcf_lime"]["overall"]["success_auc"] += 2 * CHECK_TOLERANCE
     (tmp_path / "report.json").write_text(json.dumps(moved))
     assert check_against_stored(report, tmp_path / "report.json") is False
     assert "/runs/kcf_lime/overall/success_auc" in capsys.readouterr().out
+    # a CSRT run's sequence may flip on another CPU: only its overall scores are checked
+    flipped = json.loads(EXPECTED.read_text())
+    flipped["runs"]["csrt_lime"]["per_sequence"]["car09"]["success_auc"] += 0.3
+    (tmp_path / "flipped.json").write_text(json.dumps(flipped))
+    assert check_against_stored(report, tmp_path / "flipped.json") is True
+    flipped["runs"]["csrt_lime"]["overall"]["success_auc"] += 2 * CHECK_TOLERANCE
+    (tmp_path / "flipped.json").write_text(json.dumps(flipped))
+    assert check_against_stored(report, tmp_path / "flipped.json") is False
     assert check_against_stored(report, tmp_path / "absent.json") is None

@@ -342,3 +342,31 @@ def test_site_in_headless_chromium(browser, site, scored):
     browser.find_element(By.CSS_SELECTOR, 'input.run-toggle[data-run="0"]').click()
     assert rect.value_of_css_property("display") == "none"
     assert not [e for e in browser.get_log("browser") if e["level"] == "SEVERE"]
+
+
+def test_a_report_scored_by_light_gets_the_light_panel_and_each_sequence_its_light(scored, tmp_path):
+    """#33: the overview shows the gain and success by the light on the target (the figures `toolkit
+    plot` draws), and each sequence page's IoU figure has the target's light along the same frames."""
+    from datasets.light import dataset_levels
+    from toolkit.evaluation.framewise import light_selections
+
+    dataset, runs_dir, _ = scored
+    levels = dataset_levels(dataset.sequences)
+    edges = [0.0, float(np.nanmedian(np.concatenate(list(levels.values())))), 256.0]
+    light = {"measure": "box", "bins": edges, "definition": "test"}
+    report = evaluate(dataset, runs_dir, frame_selections=light_selections(levels, edges), light=light)
+    scored_dir = tmp_path / "by_light"
+    shutil.copytree(runs_dir, scored_dir)
+    save_report(report, scored_dir)
+    out = tmp_path / "site"
+    assert main(["report", str(scored_dir), "--out", str(out)]) == 0
+    overview = (out / "index.html").read_text()
+    assert "By the light on the target" in overview
+    for stem in ("gain_by_light", "success_by_light"):
+        assert f'src="plots/{stem}.svg"' in overview and (out / "plots" / f"{stem}.svg").stat().st_size > 1000
+    iou = (out / "plots" / "iou_render01.svg").read_text()
+    assert iou.count('<g id="axes_') == 3  # kcf's panel, mosse's, and the light below them
+    from toolkit.plots import plot_report  # the same two figures for `toolkit plot`, as PNG and PDF
+
+    written = {p.name for p in plot_report(report, tmp_path / "plots")}
+    assert {"gain_by_light.png", "gain_by_light.pdf", "success_by_light.png", "success_by_light.pdf"} <= written

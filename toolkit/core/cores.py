@@ -1,19 +1,18 @@
 """Threads on shared cores: an enhancer call uses no more threads than the machine has idle cores.
 
 A parallel kernel splits its work evenly between its threads and waits for the last one. When
-another process holds a core, one of the threads waits for the scheduler at every barrier, and two
-threads end up slower than one (LIME at 287² with one busy process beside it on 2 cores: 58 ms on 2
-threads, 40 ms on 1; `toolkit bench enhancers` prints the rows). So before each call
-:func:`threads_for_idle_cores` counts the tasks running or waiting to run on the machine
-(``/proc/loadavg``'s fourth field, the scheduler's own count at this instant, less this process's
-running threads; the least of the last three calls', so that a kernel thread runnable for an
-instant is not taken for a busy process) and lowers torch's and numba's thread counts for the call
-to the cores left idle, at least one, restoring them after. Where that count is unavailable (not Linux) nothing changes. A
-container that sees its host's count sees the host's idle cores too, so it keeps its threads, as
-without this.
+another process holds a core, one of the threads waits for the scheduler at every barrier while the
+other spins, and two threads end up slower than one (measurements: ``docs/shared_cores.md``;
+``toolkit bench enhancers`` prints them). So before each call :func:`threads_for_idle_cores` counts
+the tasks running or waiting to run on the machine (``/proc/loadavg``'s fourth field, the
+scheduler's own count at this instant, less this process's running threads; the least of the last
+three calls', so that a kernel thread runnable for an instant is not taken for a busy process) and
+lowers torch's and numba's thread counts for the call to the cores left idle, at least one,
+restoring them after. Where that count is unavailable (not Linux) nothing changes. A container that
+sees its host's count sees the host's idle cores too, so it keeps its threads, as without this.
 
-The enhancers' outputs do not depend on their thread count (the iterations have no reductions
-across threads; ``tests/enhancers/test_threads.py``), so this changes their time, never their pixels.
+The enhancers' outputs do not depend on their thread count (``tests/enhancers/test_threads.py``), so
+this changes their time, never their pixels.
 """
 
 from __future__ import annotations

@@ -371,6 +371,10 @@ def build_report_pages(source: ReportSource, prefix: str, files: dict[str, bytes
             name = f"plots/{kind}_{file_name(group)}.svg"
             files[prefix + name] = figures.curve_svg(report, group, kind).encode()
             plots.append({"src": name, "alt": f"{kind} plot, {isolated_text(group)}", "group": group})
+    light_plots = []  # the overview's panel "by the light on the target" (reports of eval --by light)
+    for stem, svg in figures.light_svgs(report).items():
+        files[prefix + f"plots/{stem}.svg"] = svg.encode()
+        light_plots.append({"src": f"plots/{stem}.svg", "alt": stem.replace("_", " ")})
 
     dataset, why_not = (None, "no result folders found (pass --results)") if source.results is None else \
         frames.load_report_dataset(report)
@@ -396,7 +400,7 @@ def build_report_pages(source: ReportSource, prefix: str, files: dict[str, bytes
               "results_dir": str(source.results) if source.results else None, "why_no_frames": why_not}
     pages = [Page(prefix + "index.html", "overview.html",
                   {**common, "scores": scores_table(report), "gains": gains_table(report),
-                   "attributes": attributes_table(report), "plots": plots}),
+                   "attributes": attributes_table(report), "plots": plots, "light_plots": light_plots}),
              Page(prefix + "sequences.html", "sequences.html",
                   {**common, "tables": per_sequence_tables(report, attributes, linked)})]
     for page in sequence_pages:
@@ -414,6 +418,18 @@ def _box(values) -> Optional[list[float]]:
     if values is None or not all(_finite(float(v)) for v in values):
         return None
     return [round(float(v), 1) for v in values]
+
+
+def _light_levels(seq, log) -> Optional[np.ndarray]:
+    """The light on the target per frame (:func:`datasets.light.sequence_levels`, cached), or None
+    where it cannot be measured here."""
+    from datasets.light import MEASURES, sequence_levels
+
+    try:
+        return sequence_levels(seq)[:, MEASURES.index("box")]
+    except ToolkitError as exc:
+        log(f"{seq.name}: no light panel ({exc})")
+        return None
 
 
 def _sequence_page(source: ReportSource, seq, dataset, prefix: str, files: dict[str, bytes], legend: list,
@@ -435,7 +451,7 @@ def _sequence_page(source: ReportSource, seq, dataset, prefix: str, files: dict[
         overlaps[run] = frames.frame_ious(seq.ground_truth, b, convention)
     marked = frames.disagreement_frames(list(overlaps.values()), strip)
     svg_name = f"plots/iou_{file_name(seq.name)}.svg"
-    files[prefix + svg_name] = figures.iou_svg(report, overlaps, marked).encode()
+    files[prefix + svg_name] = figures.iou_svg(report, overlaps, marked, _light_levels(seq, log)).encode()
 
     height, width = seq.load_frame(0).shape[:2]
     def night(frame: int, side: int = frames.THUMB_SIDE, stem: str = "f") -> str:

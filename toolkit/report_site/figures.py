@@ -1,5 +1,6 @@
 """The site's figures as SVG text (matplotlib's SVG backend): success/precision curves, IoU over
-frames, and the forest plot of a ``toolkit compare`` result.
+frames with the light on the target, the gain and success by light level (``eval --by light``), and
+the forest plot of a ``toolkit compare`` result.
 
 Colours and line styles are :mod:`toolkit.plots`' (one colour per tracker, one dash per enhancer),
 so a run looks the same in the PNG plots, in these figures and in the boxes drawn on the frames.
@@ -10,6 +11,7 @@ whose data did not change.
 from __future__ import annotations
 
 import io
+from typing import Optional
 
 import matplotlib
 
@@ -17,7 +19,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from toolkit.plots import _styles, comparison_figure  # noqa: E402
+from toolkit.plots import _styles, comparison_figure, curve_figure, light_gain_figure, light_score_figure  # noqa: E402
 
 _RC = {"svg.hashsalt": "toolkit-report", "svg.fonttype": "path", "font.size": 9}
 
@@ -47,46 +49,25 @@ def _svg(fig) -> str:
     return buffer.getvalue()
 
 
-def _metric(report: dict, run: str, group: str) -> dict:
-    r = report["runs"][run]
-    return r["overall"] if group == "ALL" else r["attributes"][group]
-
-
 def curve_svg(report: dict, group: str, kind: str) -> str:
-    """pysot's success (``kind="success"``) or precision plot of one attribute group (``ALL``: every sequence)."""
-    styles = run_styles(report)
-    if kind == "success":
-        x, key, score, xlabel, title = np.linspace(0, 1, 21), "success_curve", "success_auc", "Overlap threshold", "Success"
-    else:
-        x, key, score, xlabel, title = np.arange(51), "precision_curve", "precision_20px", "Location error threshold (px)", "Precision"
-    runs = [r for r in report["runs"] if group == "ALL" or group in report["runs"][r]["attributes"]]
-    runs.sort(key=lambda r: -_metric(report, r, group)[score])
+    """:func:`toolkit.plots.curve_figure` (the success or precision plot ``toolkit plot`` saves) as SVG."""
     with plt.rc_context(_RC):
-        fig, ax = plt.subplots(figsize=(5.2, 3.9))
-        for run in runs:
-            m = _metric(report, run, group)
-            colour, style, _, _ = styles[run]
-            ax.plot(x[:len(m[key])], m[key], color=colour, linestyle=style, linewidth=1.8,
-                    label=f"[{m[score]:.3f}] {run}")
-        count = report["dataset"]["sequences"] if group == "ALL" else report.get("attribute_sequences", {}).get(group, 0)
-        ax.set_title(f"{title} plot of OPE — {group} ({count} sequences)")
-        ax.set_xlabel(xlabel)
-        ax.set_ylabel("Success rate" if kind == "success" else "Precision")
-        ax.set_xlim(x[0], x[-1])
-        ax.set_ylim(0, 1)
-        ax.grid(True, alpha=0.4)
-        ax.legend(loc="lower left" if kind == "success" else "lower right", fontsize=7)
-        return _svg(fig)
+        return _svg(curve_figure(report, group, kind, size=(5.2, 3.9), legend_size=7))
 
 
-def iou_svg(report: dict, overlaps: dict[str, np.ndarray], marked: list[int]) -> str:
+def iou_svg(report: dict, overlaps: dict[str, np.ndarray], marked: list[int],
+            light: Optional[np.ndarray] = None) -> str:
     """IoU of every run over the frames, one panel per tracker (its enhancers as line styles);
-    ``marked`` frames (those the thumbnail strip shows) get a vertical line."""
+    ``marked`` frames (those the thumbnail strip shows) get a vertical line. ``light``: the light on
+    the target per frame (mean luma of its box, NaN where the box is invalid), drawn in a panel below
+    on the same frame axis, so a drop of the IoU can be read against the light it happened in."""
     styles = run_styles(report)
     trackers = list(dict.fromkeys(report["runs"][r]["tracker"] for r in overlaps))
+    panels = len(trackers) + (light is not None)
+    heights = [1.0] * len(trackers) + ([0.6] if light is not None else [])
     with plt.rc_context(_RC):
-        fig, axes = plt.subplots(len(trackers), 1, figsize=(8, 1.25 + 1.35 * len(trackers)), sharex=True,
-                                 squeeze=False)
+        fig, axes = plt.subplots(panels, 1, figsize=(8, 1.25 + 1.35 * len(trackers) + 0.8 * (light is not None)),
+                                 sharex=True, squeeze=False, gridspec_kw={"height_ratios": heights})
         for ax, tracker in zip(axes[:, 0], trackers):
             for run, iou in overlaps.items():
                 if report["runs"][run]["tracker"] != tracker:
@@ -100,10 +81,32 @@ def iou_svg(report: dict, overlaps: dict[str, np.ndarray], marked: list[int]) ->
             ax.set_ylabel("IoU")
             ax.grid(True, alpha=0.35)
             ax.legend(loc="upper right", fontsize=7, ncol=min(4, len(overlaps)), framealpha=0.8)
+        if light is not None:
+            ax = axes[-1, 0]
+            ax.plot(np.arange(len(light)), light, color="0.25", linewidth=1.2)
+            for frame in marked:
+                ax.axvline(frame, color="0.55", linewidth=0.8, linestyle=":")
+            finite = light[np.isfinite(light)]
+            ax.set_ylim(0, max(1.0, float(finite.max()) * 1.1) if finite.size else 1.0)
+            ax.set_ylabel("light\n(luma)")
+            ax.grid(True, alpha=0.35)
         axes[-1, 0].set_xlabel("frame")
         axes[-1, 0].set_xlim(0, max(len(v) for v in overlaps.values()) - 1)
-        fig.suptitle("IoU with the ground truth over the frames (dotted: the frames shown below)", fontsize=9)
+        title = "IoU with the ground truth over the frames (dotted: the frames shown below)"
+        if light is not None:
+            title += "; bottom: mean luma (0-255) of the target's box"
+        fig.suptitle(title, fontsize=9)
         return _svg(fig)
+
+
+def light_svgs(report: dict) -> dict[str, str]:
+    """{file stem: SVG} of the by-light figures of a report scored with ``eval --by light`` (the gain
+    per light bin with its 95 % band, and the success per bin), the ones ``toolkit plot`` draws; {}
+    for a report without light bins."""
+    if not report.get("by_light"):
+        return {}
+    with plt.rc_context(_RC):
+        return {"gain_by_light": _svg(light_gain_figure(report)), "success_by_light": _svg(light_score_figure(report))}
 
 
 def forest_svg(result: dict) -> str:
