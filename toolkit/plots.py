@@ -155,28 +155,41 @@ def light_gain_chart(report: dict, stem: Path, weighting: str = "frames") -> lis
 
 def light_gain_figure(report: dict, weighting: str = "frames"):
     """Each enhancer's gain over its tracker's baseline per light bin, with the 95 % interval as a band
-    (frames pooled by default; ``weighting="sequences"`` for the per-sequence weighted scores); the
-    one figure the plots and the results site draw."""
-    styles = _styles(report)
-    fig, axes = plt.subplots(1, 2, figsize=(11, 4.2))
-    for ax, short, title in ((axes[0], "success", "Success AUC gain"), (axes[1], "precision", "Precision@20px gain")):
-        bins = _light_axis(ax, report)
-        for run in dict.fromkeys(g["run"] for g in report["frame_gains"]):
-            rows = {g["subset"]: g for g in report["frame_gains"] if g["run"] == run and g["weighting"] == weighting}
-            x = [k for k, b in enumerate(bins) if rows.get(b, {}).get(f"{short}_gain") is not None]
-            if not x:
-                continue
-            gain = [rows[bins[k]][f"{short}_gain"] for k in x]
-            intervals = [rows[bins[k]][f"{short}_gain_ci95"] or (g, g) for k, g in zip(x, gain)]
-            colour, style = styles[run]
-            ax.plot(x, gain, color=colour, linestyle=style, marker="o", markersize=3, label=run)
-            ax.fill_between(x, [i[0] for i in intervals], [i[1] for i in intervals], color=colour, alpha=0.15)
-        ax.axhline(0, color="black", linewidth=0.8)
-        ax.set_title(title, fontsize=10)
-    axes[1].legend(fontsize=7, loc="best")
-    fig.suptitle(f"Gain over each tracker's baseline by the light on the target on {report['dataset']['name']} "
+    (frames pooled by default; ``weighting="sequences"`` for the per-sequence weighted scores): one
+    row per tracker (success gain, precision gain), one colour per enhancer, the legend beside its
+    row; the one figure the plots and the results site draw."""
+    rows_of = {}
+    for g in report["frame_gains"]:
+        if g["weighting"] == weighting:
+            rows_of.setdefault(g["tracker"], {}).setdefault(g["enhancer"], {})[g["subset"]] = g
+    trackers = list(rows_of) or ["(no gains)"]
+    enhancers = list(dict.fromkeys(e for per in rows_of.values() for e in per))
+    palette = plt.get_cmap("tab10")
+    colours = {e: palette(k % 10) for k, e in enumerate(enhancers)}
+    fig, axes = plt.subplots(len(trackers), 2, figsize=(11, 0.6 + 2.6 * len(trackers)), squeeze=False, sharex=True)
+    for row, tracker in enumerate(trackers):
+        for ax, short, title in ((axes[row, 0], "success", "success AUC gain"),
+                                 (axes[row, 1], "precision", "precision@20px gain")):
+            bins = _light_axis(ax, report)
+            for enhancer, by_bin in rows_of.get(tracker, {}).items():
+                x = [k for k, b in enumerate(bins) if by_bin.get(b, {}).get(f"{short}_gain") is not None]
+                if not x:
+                    continue
+                gain = [by_bin[bins[k]][f"{short}_gain"] for k in x]
+                intervals = [by_bin[bins[k]][f"{short}_gain_ci95"] or (g, g) for k, g in zip(x, gain)]
+                ax.plot(x, gain, color=colours[enhancer], marker="o", markersize=3, label=enhancer)
+                ax.fill_between(x, [i[0] for i in intervals], [i[1] for i in intervals], color=colours[enhancer],
+                                alpha=0.15)
+            ax.axhline(0, color="black", linewidth=0.8)
+            ax.set_title(f"{tracker}: {title}", fontsize=9)
+            if row < len(trackers) - 1:
+                ax.set_xlabel("")
+        if rows_of.get(tracker):
+            axes[row, 1].legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0)
+    fig.suptitle(f"Gain over each tracker alone by the light on the target on {report['dataset']['name']} "
                  f"({'frames pooled' if weighting == 'frames' else 'per-sequence weighted'}; bands: 95 % over sequences)",
                  fontsize=9)
+    fig.tight_layout()
     return fig
 
 
