@@ -1,6 +1,6 @@
 """LIME's entry in ``toolkit bench enhancers`` (declared in its row of :mod:`enhancers`): one line
-that puts its speed beside the learned enhancers', and its 287² patch on shared cores. Its solver's own benchmark, against the direct
-sparse solve and the Python-loop port, is ``toolkit bench lime``."""
+that puts its speed beside the learned enhancers', and its 287² patch on shared cores. Its solver's
+own benchmark, against the direct sparse solve and the Python-loop port, is ``toolkit bench lime``."""
 
 from __future__ import annotations
 
@@ -17,8 +17,7 @@ NIGHT_FRAME = SHARED_DATA / "uavdark135_person11" / "00001.jpg"
 def print_bench(threads: tuple[int, ...], repeat: int) -> bool:
     """Print ms for a 287² patch and a 960×540 night frame, uint8 to uint8, best of 2 × ``repeat``
     (it is fast enough to afford it), on numba's current threads; with a count above 1 in ``threads``,
-    the patch on shared cores too. Its
-    accuracy is checked by ``toolkit bench lime``: always True here."""
+    the patch on shared cores too. Its accuracy is checked by ``toolkit bench lime``: always True here."""
     import cv2
     import numba
 

@@ -1,5 +1,6 @@
 """Zero-DCE's entry in ``toolkit bench enhancers`` (declared in its row of :mod:`enhancers`): one
-line, its plain module against its pruned fast path on a 287² patch, and the fast path on shared cores."""
+line, its plain module against its pruned fast path on a 287² patch, and the fast path on shared
+cores."""
 
 from __future__ import annotations
 
@@ -13,8 +14,8 @@ MAP_LIMIT = 1e-5
 def print_bench(threads: tuple[int, ...], repeat: int) -> bool:
     """Print ms per 287² patch, plain vs fast (best of ``repeat``, at torch's current thread count:
     one line is enough beside DarkLighter's; with a count above 1 in ``threads``, the fast path on
-    shared cores too), their largest map difference
-    and the MAC per pixel kept by pruning. False if the maps differ by more than 1e-5."""
+    shared cores too), their largest map difference and the MAC per pixel kept by pruning. False if
+    the maps differ by more than 1e-5."""
     import torch
 
     from enhancers.zerodce import ZeroDCE

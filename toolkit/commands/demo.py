@@ -15,10 +15,11 @@ def add_arguments(sub) -> None:
                                    "alone on its day twins; evaluate; print the gain table with the share of the "
                                    "day-to-night gap each enhancer recovers; write report.json, tables and plots "
                                    "to --out; check the scores against the committed results/synthdark[/quick]/"
-                                   "report.json (exit 1 if one moved by more than 0.05). Without ../shared it first fetches the learned plug-ins' published weights "
-                                   "(`toolkit weights`); offline it runs what it can and names the command that adds "
-                                   "the rest.")
-    p.add_argument("--quick", action="store_true", help="two short sequences only (about 2 minutes on 2 cores; the whole demo about 20)")
+                                   "report.json (exit 1 if one moved beyond the demo's tolerance). Without ../shared "
+                                   "it first fetches the learned plug-ins' published weights (`toolkit weights`); "
+                                   "offline it runs what it can and names the command that adds the rest.")
+    p.add_argument("--quick", action="store_true",
+                   help="two short sequences only (about 2 minutes on 2 cores; the whole demo about 20)")
     p.add_argument("--results", type=Path, default=flags.DEFAULT_RESULTS,
                    help="where the per-frame result files go (default: %(default)s)")
     p.add_argument("--out", type=Path, help="report, tables, plots and site (default: runs/demo[/quick], "

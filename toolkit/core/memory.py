@@ -8,6 +8,7 @@ swap the alternative is the kernel's OOM killer ending the process, half-way thr
 
 from __future__ import annotations
 
+import functools
 import os
 
 from toolkit.core.errors import ToolkitError
@@ -16,6 +17,7 @@ MEMORY_VARIABLE = "TOOLKIT_MEMORY_LIMIT"
 DEFAULT_SHARE = 0.8  # of physical memory: the rest for the OS, the page cache and the frames being read
 
 
+@functools.cache
 def physical_memory() -> int:
     """Bytes of physical memory (0 where the platform does not say)."""
     try:

@@ -98,7 +98,8 @@ def to_markdown(frame: pd.DataFrame) -> str:
     return markdown_table(headers, rows)
 
 
-#: what the terminal gets of each table (the files keep every column): (header, columns joined by " ")
+#: what the terminal gets of each table (the files keep every column): (header, its columns; two
+#: columns are an interval, printed "[low, high]")
 TERMINAL_COLUMNS = {
     "scores": [("success", ["success_auc"]), ("precision", ["precision_20px"]), ("norm.prec", ["norm_precision_0.20"]),
                ("fps", ["fps"]), ("enh ms", ["enhancer_ms"]), ("trk ms", ["tracker_ms"])],
