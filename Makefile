@@ -11,10 +11,14 @@ $(VENV)/.installed: pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
 	# the CPU wheel, from this machine's disk; a bare `torch` would pull a multi-GB CUDA build
-	$(PY) -m pip install --quiet torch==2.13.0
+	$(PY) -m pip install --quiet --no-compile torch==2.13.0
 	# PYTHONWARNINGS: setuptools' build backend prints an "Editable installation: be careful with folders"
 	# notice for every editable install of a flat layout (each editable mode has one); errors still show
-	PYTHONWARNINGS=ignore $(PY) -m pip install --quiet -e ".[test,ray]"
+	PYTHONWARNINGS=ignore $(PY) -m pip install --quiet --no-compile -e ".[test,ray]"
+	# the bytecode once, on every core (pip compiles it on one: 51 of the 85 s this took on 2 cores); a
+	# file that does not compile (torch ships a Python 3.12 test helper) is left, as pip leaves it
+	$(PY) -m compileall -q -j 0 $$($(PY) -c "import sysconfig; print(sysconfig.get_paths()['purelib'])") \
+		>/dev/null 2>&1 || true
 	touch $@
 
 demo: setup

@@ -44,6 +44,7 @@ SLOW_FIRST = (
 #: compiling; every other test waits for that compile (tests/numba_warmup.py), so that nothing
 #: compiles them a second time.
 WITHOUT_LIME = frozenset({
+    "tests/toolkit/commands/test_demo.py",
     "tests/toolkit/commands/test_track.py",
     "tests/enhancers/test_enlightengan.py",
     "tests/datasets/test_synthdark.py",

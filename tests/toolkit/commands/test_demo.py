@@ -1,9 +1,11 @@
 """Regression: ``toolkit demo --quick`` reproduces the committed ``results/synthdark/quick/report.json``.
 
-The suite runs the quick demo with the enhancers DarkLighter and LIME (and the identity baseline) on
-all its trackers and checks those runs, their gains and gaps, against the committed report: Zero-DCE
-adds a third of the demo's time (its maps are the grid's most expensive) and no pipeline path that
-DarkLighter does not take; its numbers are pinned by its goldens and ``test_enhance_full_resolution``.
+The suite runs the quick demo with DarkLighter (and the identity baseline) on all its trackers and
+checks those runs, their gains and gaps, against the committed report. The demo's other enhancers
+take no pipeline path that DarkLighter does not take, and each adds time (Zero-DCE a third of the
+demo's, LIME a fifth and the wait for its numba compile): their numbers are pinned by their goldens
+(``tests/enhancers``) and ``test_enhance_full_resolution``, LIME's runs through the runner by the Ray
+test's local-equals-Ray run on real frames.
 
 The comparison is ``toolkit eval --check --no-curves`` with the demo's own tolerance
 (:data:`toolkit.apps.demo.CHECK_TOLERANCE`, absolute on every score and gap fraction, ×100 on
@@ -27,7 +29,7 @@ from toolkit.run import RunSpec, run
 
 REPO = Path(__file__).resolve().parents[3]
 EXPECTED = REPO / "results" / "synthdark" / "quick" / "report.json"
-ENHANCERS = ["darklighter", "lime"]
+ENHANCERS = ["darklighter"]
 
 
 @pytest.fixture(scope="module")
@@ -52,7 +54,7 @@ def check(root: Path, runs: Path, day_report: Path, out: Path) -> int:
 
 def test_quick_demo_matches_the_stored_report(quick):
     root, report = quick
-    assert sorted({run["enhancer"] for run in report["runs"].values()}) == ["darklighter", "identity", "lime"]
+    assert sorted({run["enhancer"] for run in report["runs"].values()}) == ["darklighter", "identity"]
     assert sorted({run["tracker"] for run in report["runs"].values()}) == ["csrt", "kcf", "nanotrack"]
     for name, entry in report["runs"].items():
         assert "gap_recovered" in entry, name
@@ -92,19 +94,19 @@ def test_the_demo_checks_itself_against_the_stored_report(quick, tmp_path, capsy
     _, report = quick
     assert check_against_stored(report, EXPECTED) is True
     out = capsys.readouterr().out
-    assert "check passed" in out and "not run here: csrt_zerodce, kcf_zerodce, nanotrack_zerodce" in out
-    assert "every score of 3 run(s) (kcf), the overall scores of 6" in out
+    assert "check passed" in out and "not run here: csrt_lime, csrt_zerodce, kcf_lime, kcf_zerodce, nanotrack_lime, nanotrack_zerodce" in out
+    assert "every score of 2 run(s) (kcf), the overall scores of 4" in out
     moved = json.loads(EXPECTED.read_text())
-    moved["runs"]["kcf_lime"]["overall"]["success_auc"] += 2 * CHECK_TOLERANCE
+    moved["runs"]["kcf_darklighter"]["overall"]["success_auc"] += 2 * CHECK_TOLERANCE
     (tmp_path / "report.json").write_text(json.dumps(moved))
     assert check_against_stored(report, tmp_path / "report.json") is False
-    assert "/runs/kcf_lime/overall/success_auc" in capsys.readouterr().out
+    assert "/runs/kcf_darklighter/overall/success_auc" in capsys.readouterr().out
     # a CSRT run's sequence may flip on another CPU: only its overall scores are checked
     flipped = json.loads(EXPECTED.read_text())
-    flipped["runs"]["csrt_lime"]["per_sequence"]["car09"]["success_auc"] += 0.3
+    flipped["runs"]["csrt_darklighter"]["per_sequence"]["car09"]["success_auc"] += 0.3
     (tmp_path / "flipped.json").write_text(json.dumps(flipped))
     assert check_against_stored(report, tmp_path / "flipped.json") is True
-    flipped["runs"]["csrt_lime"]["overall"]["success_auc"] += 2 * CHECK_TOLERANCE
+    flipped["runs"]["csrt_darklighter"]["overall"]["success_auc"] += 2 * CHECK_TOLERANCE
     (tmp_path / "flipped.json").write_text(json.dumps(flipped))
     assert check_against_stored(report, tmp_path / "flipped.json") is False
     assert check_against_stored(report, tmp_path / "absent.json") is None
