@@ -12,6 +12,7 @@ from pathlib import Path
 from datasets.attributes import find_attributes
 from datasets.base import Dataset, Sequence, read_ground_truth, require_root
 from toolkit.core.errors import ToolkitError
+from toolkit.core.registry import DATASETS
 
 BOX_FILES = ("groundtruth_rect.txt", "groundtruth.txt", "gt.txt")
 
@@ -34,3 +35,6 @@ def load_folder(root: str | Path | None = None) -> Dataset:
     attributes = find_attributes(root, [root.name])
     return Dataset("folder", root, [Sequence(root.name, read_ground_truth(find_box_file(root)), frame_dir=frames,
                                              attributes=attributes.get(root.name, {}))])
+
+
+DATASETS.declare("folder", f"{__name__}:load_folder")  # described by its docstring

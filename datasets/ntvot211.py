@@ -41,6 +41,7 @@ import numpy as np
 from datasets.attributes import find_attributes, read_flag_row
 from datasets.base import Dataset, Sequence, read_ground_truth, refuse_unannotated, require_root
 from toolkit.core.errors import ToolkitError
+from toolkit.core.registry import DATASETS
 
 #: the folder of ``meta.zip`` (at ``deformation/NV-VOT211_/``) that holds the eight frame-wise attributes
 FRAME_ATTRIBUTE_FOLDER = "NV-VOT211_"
@@ -79,3 +80,6 @@ def load_ntvot211(root: str | Path | None = None) -> Dataset:
     return Dataset("ntvot211", root, [
         Sequence(seq, gt, frame_dir=frames / seq, attributes=attributes.get(seq, {}),
                  frame_attributes=frame_attributes.get(seq, {})) for seq, gt in ground_truth.items()])
+
+
+DATASETS.declare("ntvot211", f"{__name__}:load_ntvot211")  # described by its docstring

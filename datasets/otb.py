@@ -14,6 +14,7 @@ from pathlib import Path
 from datasets.attributes import find_attributes
 from datasets.base import Dataset, Sequence, read_ground_truth, require_root
 from toolkit.core.errors import ToolkitError
+from toolkit.core.registry import DATASETS
 
 #: OTB-2015 sequences whose annotation starts later than the first image (first frame, 1-based).
 OTB_FIRST_FRAMES = {"David": 300, "BlurCar1": 247, "BlurCar3": 3, "BlurCar4": 18}
@@ -49,3 +50,7 @@ def load_otb(root: str | Path | None = None) -> Dataset:
 def load_dtb70(root: str | Path | None = None) -> Dataset:
     """DTB70 (70 drone sequences; <seq>/img/ + groundtruth_rect.txt)."""
     return load_sequence_folders("dtb70", root, {})
+
+
+DATASETS.declare("otb", f"{__name__}:load_otb")  # described by its docstring
+DATASETS.declare("dtb70", f"{__name__}:load_dtb70")  # described by its docstring

@@ -18,6 +18,7 @@ import numpy as np
 from datasets.uavdark import load_data_seq_layout
 from toolkit.core.cache import build_once, cache_dir
 from toolkit.core.io import atomic_write_text, format_boxes
+from toolkit.core.registry import DATASETS
 
 RENDER_VERSION = 2  # bump when the pictures change, so stale caches are not reused
 
@@ -82,3 +83,6 @@ def load_rendered(root: str | Path | None = None, sequences: int = 3, frames: in
     if not (target / "anno").is_dir():
         build_once(target, build)
     return load_data_seq_layout("rendered_night" if night else "rendered", target)
+
+
+DATASETS.declare("rendered", f"{__name__}:load_rendered")  # described by its docstring

@@ -24,17 +24,20 @@ from __future__ import annotations
 import json
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Optional
+from typing import TYPE_CHECKING, Optional
 
 import cv2
 import numpy as np
 
 from datasets.attributes import derived_attributes
 from datasets.base import Dataset, Sequence, list_images
-from datasets.camera import SRGB_TO_LINEAR, NightCamera, encode_srgb8, lamp_pools
 from toolkit.core.cache import build_once, cache_dir
 from toolkit.core.errors import ToolkitError
 from toolkit.core.io import atomic_write_text, format_boxes, read_boxes, read_json
+from toolkit.core.registry import DATASETS
+
+if TYPE_CHECKING:
+    from datasets.camera import NightCamera
 
 VERSION = 1  # bump whenever rendering or geometry changes, so stale caches are not reused
 FRAME_SIZE = (640, 360)
@@ -351,6 +354,8 @@ def render_frame(geometry: SequenceGeometry, world: np.ndarray, time: float) -> 
 
 def motion_blurred(geometry: SequenceGeometry, world: np.ndarray, index: int, sharp: np.ndarray) -> np.ndarray:
     """The view integrated over the night shutter: sub-frames averaged in linear light, centred on the frame time."""
+    from datasets.camera import SRGB_TO_LINEAR, encode_srgb8
+
     offsets = np.linspace(-NIGHT_SHUTTER / 2, NIGHT_SHUTTER / 2, SHUTTER_SAMPLES)
     total = np.zeros(sharp.shape, np.float32)
     for offset in offsets:
@@ -359,8 +364,13 @@ def motion_blurred(geometry: SequenceGeometry, world: np.ndarray, index: int, sh
     return encode_srgb8(total / len(offsets))
 
 
-def render_twins(geometry: SequenceGeometry, out: Path, camera: NightCamera = NightCamera()) -> None:
-    """Write ``out/day/%06d.jpg`` and ``out/night/%06d.jpg`` for every frame of ``geometry``."""
+def render_twins(geometry: SequenceGeometry, out: Path, camera: Optional[NightCamera] = None) -> None:
+    """Write ``out/day/%06d.jpg`` and ``out/night/%06d.jpg`` for every frame of ``geometry`` (``camera``:
+    the night camera model, its defaults if None)."""
+    # the camera model's numba kernels load with it: imported to render, not to declare the dataset
+    from datasets.camera import NightCamera
+
+    camera = NightCamera() if camera is None else camera
     rng = np.random.default_rng([geometry.seed, geometry.index, VERSION, 1])
     world = render_world(rng, geometry.roads)
     lamps = lamp_positions(rng, geometry.roads)
@@ -384,6 +394,8 @@ def render_twins(geometry: SequenceGeometry, out: Path, camera: NightCamera = Ni
 
 def _lamp_map_world(lamps: np.ndarray, rng: np.random.Generator) -> np.ndarray:
     """Lamp pools on the ground, computed at 1/4 resolution (they are smooth) and upsampled."""
+    from datasets.camera import lamp_pools
+
     width, height = WORLD_SIZE
     small = lamp_pools((height // 4, width // 4), lamps / 4, rng.uniform(12, 22, len(lamps)))
     return cv2.resize(small, (width, height), interpolation=cv2.INTER_LINEAR)
@@ -528,3 +540,7 @@ def training_frames(folder: str | Path, seed: int = TRAINING_SEED, every: int = 
                 link.symlink_to(frame)
             links.append(link)
     return links
+
+
+DATASETS.declare("synthdark", f"{__name__}:load_synthdark_night")  # described by its docstring
+DATASETS.declare("synthdark_day", f"{__name__}:load_synthdark_day")  # described by its docstring

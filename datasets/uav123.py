@@ -18,6 +18,7 @@ from pathlib import Path
 from datasets.attributes import find_attributes
 from datasets.base import Dataset, Sequence, read_ground_truth, require_root
 from toolkit.core.errors import ToolkitError
+from toolkit.core.registry import DATASETS
 
 #: First frame (1-based, 30 fps) of each part of a split folder, from UAV123's configuration.
 SPLITS_30FPS = {
@@ -73,3 +74,7 @@ def load_uav123_30fps(root: str | Path | None = None) -> Dataset:
 def load_uav123_10fps(root: str | Path | None = None) -> Dataset:
     """UAV123@10fps (the same 123 sequences at every third frame; split folders by frame range)."""
     return load_uav123("uav123_10fps", root, fps=10)
+
+
+DATASETS.declare("uav123", f"{__name__}:load_uav123_30fps")  # described by its docstring
+DATASETS.declare("uav123_10fps", f"{__name__}:load_uav123_10fps")  # described by its docstring

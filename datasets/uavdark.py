@@ -23,6 +23,7 @@ from pathlib import Path
 from datasets.attributes import find_attributes, read_single_flags
 from datasets.base import Dataset, Sequence, read_ground_truth, refuse_unannotated, require_root
 from toolkit.core.errors import ToolkitError
+from toolkit.core.registry import DATASETS
 
 #: per-sequence single-flag folders a benchmark's authors released beside it: {folder: attribute}
 SINGLE_FLAG_FOLDERS = {"uavdark70": {"UAVDark70_att_LAI": "LAI"}}
@@ -48,17 +49,22 @@ def load_data_seq_layout(name: str, root: str | Path | None) -> Dataset:
     return Dataset(name, root, sequences)
 
 
-def _layout_loader(name: str):
+def _layout_loader(name: str, description: str):
+    """The loader of benchmark ``name`` in the data_seq/ + anno/ layout, declared under ``name``; its
+    docstring is its description (``toolkit list``)."""
     def load(root: str | Path | None = None) -> Dataset:
         return load_data_seq_layout(name, root)
 
-    load.__doc__ = f"Load {name} from its data_seq/ + anno/ layout (what it is: its row in :mod:`datasets`)."
+    load.__doc__ = description
     load.__name__ = load.__qualname__ = f"load_{name}"
+    DATASETS.declare(name, f"{__name__}:load_{name}")
     return load
 
 
-load_uavdark135 = _layout_loader("uavdark135")
-load_uavdark70 = _layout_loader("uavdark70")
-load_darktrack2021 = _layout_loader("darktrack2021")
-load_nat2021 = _layout_loader("nat2021")
-load_nat2021_l = _layout_loader("nat2021_l")
+load_uavdark135 = _layout_loader("uavdark135", "UAVDark135 (135 night UAV sequences; data_seq/ + anno/ layout).")
+load_uavdark70 = _layout_loader("uavdark70", "UAVDark70 (70 night UAV sequences; data_seq/ + anno/ layout).")
+load_darktrack2021 = _layout_loader("darktrack2021",
+                                    "DarkTrack2021 (110 night UAV sequences; data_seq/ + anno/ layout).")
+load_nat2021 = _layout_loader("nat2021", "NAT2021 (night aerial tracking test set; data_seq/ + anno/ layout).")
+load_nat2021_l = _layout_loader(
+    "nat2021_l", "NAT2021-L (NAT2021's 23 long-term test sequences; the NAT2021L folder's data_seq/ + anno/ layout).")

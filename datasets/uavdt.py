@@ -11,6 +11,7 @@ from pathlib import Path
 from datasets.attributes import find_attributes
 from datasets.base import Dataset, Sequence, read_ground_truth, require_root
 from toolkit.core.errors import ToolkitError
+from toolkit.core.registry import DATASETS
 
 SUFFIX = "_gt.txt"
 
@@ -27,3 +28,6 @@ def load_uavdt(root: str | Path | None = None) -> Dataset:
     attributes = find_attributes(root, names, "uavdt")
     return Dataset("uavdt", root, [Sequence(n, read_ground_truth(f), frame_dir=frames_root / n, attributes=attributes.get(n, {}))
                                    for n, f in zip(names, gt_files)])
+
+
+DATASETS.declare("uavdt", f"{__name__}:load_uavdt")  # described by its docstring

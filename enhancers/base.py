@@ -8,7 +8,7 @@ their device.
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, Optional
 
 import numpy as np
 
@@ -24,6 +24,18 @@ FULL_RESOLUTION_BYTES = 16
 #: the bounds of a learned enhancer's ``map_size`` (long side of the maps in px; 0 or None: full
 #: resolution): past a 16K frame's side a value can only be a typo
 MAP_SIZE_RANGE = Range(0, 16384)
+#: the long side of the learned enhancers' maps on frames in `run` and `track` (their ``map_size``)
+TRACKING_MAP_SIZE = 320
+
+
+def require_weights(name: str, weights: Optional[str]) -> str:
+    """The weights an enhancer is built with. Built by name (``create_enhancer``, every command), it is
+    given its tag's file, or the tag's one-line error says how to get it; the class itself looks up no
+    default, so its tags have one home, its declaration."""
+    if weights is None:
+        raise ToolkitError(f"{name}: no weights given; build it by name (its default tag's file) or pass a weights "
+                           f"file (--enhancer-weights PATH; --weights in `toolkit enhance`/`export`)")
+    return weights
 
 
 class Enhancer:

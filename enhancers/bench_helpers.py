@@ -2,7 +2,7 @@
 dark test images and the comparison of two enhancers' maps.
 
 Timing itself is :mod:`toolkit.core.timing`. Each plug-in's entry lives beside it
-(``enhancers/<name>/bench.py``) and is declared in its row of :mod:`enhancers`.
+(``enhancers/<name>/bench.py``) and is declared with its enhancer, in its package's ``__init__``.
 """
 
 from __future__ import annotations

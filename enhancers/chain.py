@@ -2,7 +2,7 @@
 enhance-then-denoise design of the field's later work) and is one enhancer everywhere a name is
 accepted: run folder, digest, gain tables, site.
 
-The registry builds a chain from its name (``ENHANCERS.declare_chain`` in :mod:`enhancers`): each
+The registry builds a chain from its name (``ENHANCERS.declare_chain``, below): each
 stage is built as if named alone, with the parameters it takes. The chain books each stage's time in
 :attr:`EnhancerChain.stage_seconds`, which the runner writes beside the total in ``<seq>_time.txt``.
 """
@@ -14,6 +14,7 @@ import time
 import numpy as np
 
 from enhancers.base import Enhancer
+from toolkit.core.registry import ENHANCERS
 
 
 class EnhancerChain(Enhancer):
@@ -70,3 +71,7 @@ class EnhancerChain(Enhancer):
 
     def __repr__(self) -> str:
         return f"EnhancerChain({self.chain_name!r})"
+
+
+# `a+b` is a chain: b applied to a's output, one enhancer everywhere a name is accepted
+ENHANCERS.declare_chain("enhancers.chain:EnhancerChain")

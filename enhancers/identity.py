@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from enhancers.base import Enhancer
+from toolkit.core.registry import ENHANCERS
 
 
 class Identity(Enhancer):
@@ -17,3 +18,6 @@ class Identity(Enhancer):
 
     def enhance_tensor(self, rgb):
         return rgb
+
+
+ENHANCERS.declare("identity", "enhancers.identity:Identity")  # described by its docstring

@@ -19,8 +19,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from enhancers import TRACKING_MAP_SIZE
-from enhancers.base import MAP_SIZE_RANGE, Enhancer
+from enhancers.base import MAP_SIZE_RANGE, TRACKING_MAP_SIZE, Enhancer, require_weights
 from toolkit.core.weights import load_weights
 from toolkit.core.errors import ToolkitError
 
@@ -116,9 +115,7 @@ class LearnedEnhancer(Enhancer):
                  flush_denormals: bool = True, fast: bool = True, backend: str = "torch",
                  onnx_model: Optional[str] = None):
         super().__init__(device)
-        self.weights = weights or self.default_weights()
-        if self.weights is None:
-            raise ToolkitError(f"{self.name}: no weights found; pass --enhancer-weights PATH")
+        self.weights = require_weights(self.name, weights)
         self.map_size = map_size
         self.model = self.model_class()
         self.flushed_weights = load_weights(self.model, self.weights, flush_denormals)
@@ -136,22 +133,6 @@ class LearnedEnhancer(Enhancer):
             if self.fast is None and not onnx_model:
                 raise ToolkitError(f"{self.name}: backend onnxruntime exports the pruned path (fast=True)")
             self.onnx_maps = OnnxRuntimeMaps(self, onnx_model)
-
-    @classmethod
-    def default_weights(cls) -> Optional[str]:
-        """The weights file of the enhancer's default tag, if it is here (its tags are declared with
-        its registry entry: ``enhancers/__init__.py`` for the built-ins, ``toolkit list`` shows them)."""
-        from toolkit.core.registry import ENHANCERS
-
-        name = ENHANCERS.name_of(cls)
-        return ENHANCERS.default_file(name) if name in ENHANCERS else None
-
-    @classmethod
-    def availability(cls) -> tuple[bool, str]:
-        try:
-            return (True, "") if cls.default_weights() else (False, "no weights found (--enhancer-weights)")
-        except ToolkitError as exc:
-            return False, str(exc)
 
     def maps(self, x: torch.Tensor) -> tuple:
         """The model's maps for ``x``: onnxruntime's, else the fast path's when there is one."""

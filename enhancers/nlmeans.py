@@ -9,6 +9,7 @@ import numpy as np
 
 from enhancers.base import Enhancer
 from toolkit.core.errors import ToolkitError
+from toolkit.core.registry import ENHANCERS
 
 
 class NLMeans(Enhancer):
@@ -34,3 +35,6 @@ class NLMeans(Enhancer):
     def enhance(self, bgr: np.ndarray) -> np.ndarray:
         return cv2.fastNlMeansDenoisingColored(np.ascontiguousarray(bgr), None, self.h, self.h_color,
                                                self.template_window, self.search_window)
+
+
+ENHANCERS.declare("nlmeans", "enhancers.nlmeans:NLMeans")  # described by its docstring

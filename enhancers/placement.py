@@ -21,7 +21,7 @@ import numba
 import numpy as np
 import torch
 
-from enhancers.base import Enhancer
+from enhancers.base import Enhancer, require_weights
 from toolkit.core.errors import ToolkitError
 from toolkit.core.weights import load_weights
 
@@ -65,36 +65,12 @@ class PlacementEnhancer(Enhancer):
         if channels not in CHANNELS:
             raise ToolkitError(f"{self.name}: channels must be one of {', '.join(CHANNELS)}, got {channels!r}")
         self.channels = channels
-        self.weights = weights or self.default_weights()
-        if self.weights is None:
-            raise ToolkitError(f"{self.name}: no weights found; {self.how_to_get()}; or pass a file with "
-                               f"--enhancer-weights PATH (--weights in `toolkit enhance`/`export`)")
+        self.weights = require_weights(self.name, weights)
         self.model = self.model_class()
         self.flushed_weights = load_weights(self.model, self.weights)  # strict, weights-only
         self.model.eval().to(device)
         use_fast = fast and self.fast_class is not None and torch.device(device).type == "cpu"
         self.fast = self.fast_class(self.model) if use_fast else None
-
-    @classmethod
-    def default_weights(cls) -> Optional[str]:
-        """The file of the default tag (declared in :mod:`enhancers`), if it is here."""
-        from toolkit.core.registry import ENHANCERS
-
-        name = ENHANCERS.name_of(cls)
-        return ENHANCERS.default_file(name) if name in ENHANCERS else None
-
-    @classmethod
-    def how_to_get(cls) -> str:
-        """What puts the default tag's weights here: its declared source (``toolkit weights``)."""
-        from toolkit.core.registry import ENHANCERS
-
-        entry = ENHANCERS.get(ENHANCERS.name_of(cls))
-        tag = entry.tags.get(entry.default_tag) if entry.default_tag else None
-        return tag.how_to_get(f"{entry.name}.{entry.default_tag}") if tag and tag.sources else "no default weights"
-
-    @classmethod
-    def availability(cls) -> tuple[bool, str]:
-        return (True, "") if cls.default_weights() else (False, "no weights found (--enhancer-weights)")
 
     def network_output(self, x: torch.Tensor) -> torch.Tensor:
         """The enhanced crops before the clamp: ``x`` N×3×H×W in [0, 1] in the fed channel order;

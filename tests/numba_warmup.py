@@ -27,7 +27,7 @@ def _night_image(height: int, width: int) -> np.ndarray:
 
 
 def warm_lime() -> None:
-    from enhancers.lime import LIME
+    from enhancers.lime.enhancer import LIME
     from enhancers.lime.solver import STRATEGIES
 
     for strategy in STRATEGIES:  # strategy I has no gradient term: its own specialisations

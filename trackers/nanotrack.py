@@ -35,7 +35,8 @@ import numpy as np
 from toolkit.core.cores import onnxruntime_options
 from toolkit.core.errors import ToolkitError, first_line
 from toolkit.core.paths import SHARED_REFERENCE
-from toolkit.core.registry import TRACKERS
+from toolkit.core.registry import TRACKERS, Tag
+from toolkit.core.sources import Source
 from toolkit.core.weights import WEIGHTS_ENV, find_weights
 from trackers.siamese import SiameseConfig, SiameseTracker, hanning_window, softmax_foreground
 
@@ -155,3 +156,19 @@ class NanoTrack(SiameseTracker):
         cls, loc = self.head.run(["output1", "output2"], {"input1": self.zf, "input2": xf})
         self.last_outputs = {"cls": cls[0], "loc": loc[0]}
         return softmax_foreground(cls[0].reshape(2, -1)), decode_point_distances(loc[0], self.points)
+
+
+# NanoTrack v2's released ONNX pair, fetched by `toolkit weights fetch nanotrack` (both presets run on it)
+_NANOTRACK_V2 = ("https://raw.githubusercontent.com/HonglinChu/SiamTrackers/248663fde6bf7c40190cf10ee396d5662919ecd3/"
+                 "NanoTrack/models/nanotrackv2/")
+_APACHE = 'NanoTrack/LICENSE in the repository: "Apache License"'
+RELEASE_FILES = (
+    Source(_NANOTRACK_V2 + BACKBONE, "530bdd0cd00f19afab79a863e71ba71e3312395a5dc9151af675082bdaaa2fc4", 1056849, _APACHE),
+    Source(_NANOTRACK_V2 + HEAD, "0d8c0637be849f092cc7236cae02e55c8b9455ebe37ba50601d6115db4247cd9", 726198, _APACHE))
+
+TRACKERS.declare("nanotrack", f"{__name__}:NanoTrack",  # described by its docstring
+                 tags={"authors": Tag({"preset": "authors"}, "SiamTrackers' Python NanoTracker with configv2.yaml",
+                                      source=RELEASE_FILES),
+                       "opencv": Tag({"preset": "opencv"}, "OpenCV 5.1's cv2.TrackerNano: its constants and C++ "
+                                                           "arithmetic (integer boxes)", source=RELEASE_FILES)},
+                 availability=NanoTrack.availability)

@@ -14,6 +14,7 @@ import cv2
 import numpy as np
 
 from toolkit.core.errors import ToolkitError, first_line
+from toolkit.core.registry import TRACKERS
 from trackers.base import Box, Tracker
 
 
@@ -60,21 +61,25 @@ def _first_line(exc: Exception) -> str:
     return first_line(exc, limit=None).split(" error: ", 1)[-1][:160]
 
 
-def _opencv_tracker(name: str, create: Callable[[], object], legacy: bool = False):
-    """OpenCV's ``name`` tracker behind :class:`OpenCVTracker` (what it is: its row in :mod:`trackers`)."""
+def _opencv_tracker(name: str, create: Callable[[], object], description: str, legacy: bool = False):
+    """OpenCV's ``name`` tracker behind :class:`OpenCVTracker`, declared under ``name``; its docstring
+    is its description (``toolkit list``)."""
     cls = type(f"{name.upper()}Tracker", (OpenCVTracker,), {
-        "__doc__": f"OpenCV's {name.upper()} tracker (its description: ``toolkit list trackers``).", "legacy": legacy,
-        "_create": staticmethod(create)})
+        "__doc__": description, "legacy": legacy, "_create": staticmethod(create)})
     cls.__module__ = __name__
     cls.__qualname__ = cls.__name__
+    TRACKERS.declare(name, f"{__name__}:{cls.__name__}")
     return cls
 
 
-CSRTTracker = _opencv_tracker("csrt", cv2.TrackerCSRT.create)
-KCFTracker = _opencv_tracker("kcf", cv2.TrackerKCF.create)
-MILTracker = _opencv_tracker("mil", cv2.TrackerMIL.create)
+CSRTTracker = _opencv_tracker(
+    "csrt", cv2.TrackerCSRT.create, "OpenCV CSRT (discriminative correlation filter with channel and spatial reliability).")
+KCFTracker = _opencv_tracker("kcf", cv2.TrackerKCF.create, "OpenCV KCF (kernelized correlation filter).")
+MILTracker = _opencv_tracker("mil", cv2.TrackerMIL.create,
+                             "OpenCV MIL (multiple-instance learning; not deterministic across sequence order).")
 # OpenCV's MIL samples from a static RNG that neither cv2.setRNGSeed nor a new tracker resets: the same
 # sequence tracked twice in one process gives different boxes (measured). Results are reproducible
 # for the same process history only, so --workers N can differ from --workers 1 for MIL.
 MILTracker.deterministic = False
-MOSSETracker = _opencv_tracker("mosse", cv2.legacy.TrackerMOSSE_create, legacy=True)
+MOSSETracker = _opencv_tracker("mosse", cv2.legacy.TrackerMOSSE_create,
+                               "OpenCV MOSSE (minimum output sum of squared error filter; cv2.legacy).", legacy=True)

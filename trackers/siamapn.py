@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from toolkit.core.registry import TRACKERS
 from trackers.siamese import SiameseConfig, TorchSiameseTracker, decode_anchor_deltas, hanning_window, \
     softmax_foreground
 
@@ -69,3 +70,6 @@ class SiamAPN(TorchSiameseTracker):
                  + raw["cls3"].reshape(-1) * W3) / 3
         self.last_outputs["anchors"] = anchors
         return score, decode_anchor_deltas(raw["loc"], anchors)
+
+
+TRACKERS.declare("siamapn", f"{__name__}:SiamAPN", availability=SiamAPN.availability)  # described by its docstring

@@ -15,6 +15,7 @@ from typing import Optional
 
 import numpy as np
 
+from toolkit.core.registry import TRACKERS
 from trackers.siamese import SiameseConfig, TorchSiameseTracker, decode_anchor_deltas, hanning_window, \
     softmax_foreground
 
@@ -75,3 +76,6 @@ class SiamRPNpp(TorchSiameseTracker):
         self.last_outputs = {"cls": cls, "loc": loc}
         # (10, 21, 21) → (2, 2205): row 0 = background logits of all anchors, row 1 = foreground
         return softmax_foreground(cls.reshape(2, -1)), decode_anchor_deltas(loc, self.anchors)
+
+
+TRACKERS.declare("siamrpnpp", f"{__name__}:SiamRPNpp", availability=SiamRPNpp.availability)  # described by its docstring

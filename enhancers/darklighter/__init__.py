@@ -1,23 +1,20 @@
-"""DarkLighter (Ye et al., IROS 2021): ME-Net lights the tracker's patches by 8 gain/noise iterations.
-
-Registered as ``darklighter``. Output conversion to uint8 clamps to [0, 1] first (the authors save
-with ``torchvision.utils.save_image``, which clamps). Inputs whose long side exceeds ``map_size``
-get their E/N maps estimated on a downscaled copy (see :mod:`enhancers.learned`). Weights: its tags
-``darklighter.authors`` (the default) and ``darklighter.synthdark_s350``, declared in
-:mod:`enhancers`, or any file given as ``weights``.
-"""
+"""DarkLighter (Ye et al., IROS 2021): its declaration; the enhancer is :mod:`.enhancer`, ME-Net
+:mod:`.model`, its training :mod:`.recipe` and :mod:`.losses`, its benchmark :mod:`.bench`."""
 
 from __future__ import annotations
 
-from enhancers.darklighter.model import MENet
-from enhancers.learned import LearnedEnhancer
+from enhancers.base import TRACKING_MAP_SIZE
+from enhancers.tags import NO_LICENCE, RAW, authors_and_ours
+from toolkit.core.registry import ENHANCERS
+from toolkit.core.sources import Source
 
-__all__ = ["DarkLighter", "MENet"]
+RELEASE = Source(f"{RAW}/vision4robotics/DarkLighter/e8658f446c54264981c02c06a6e10b668fd066bc/snapshots/Epoch193.pth",
+                 "da720ff9f8965fa4795793b435b643ae685e9735e777f67d71f1283e73ad04d2", 304045, NO_LICENCE)
 
-
-class DarkLighter(LearnedEnhancer):
-    """DarkLighter ME-Net (IROS 2021): 8 illumination-gain and noise maps, S_i = (S_{i-1} - N_i) * E_i."""
-
-    peak_bytes_per_pixel = 670  # measured at full resolution (docs/memory.md)
-
-    model_class = MENet
+ENHANCERS.declare("darklighter", "enhancers.darklighter.enhancer:DarkLighter",
+                  "DarkLighter ME-Net (IROS 2021): 8 illumination-gain and noise maps, S_i = (S_{i-1} - N_i) * E_i.",
+                  tags=authors_and_ours("darklighter", "official_Epoch193.pth",
+                                        "the authors' released checkpoint (Epoch193)", RELEASE),
+                  defaults={"map_size": TRACKING_MAP_SIZE},
+                  extras={"train": "enhancers.darklighter.recipe", "export": True,
+                          "bench": "enhancers.darklighter.bench:print_bench"})

@@ -1,4 +1,4 @@
-"""DarkLighter's entry in ``toolkit bench enhancers`` (declared in its row of :mod:`enhancers`).
+"""DarkLighter's entry in ``toolkit bench enhancers`` (declared with the enhancer in its package's ``__init__``).
 
 The plain module against the pruned, fused fast path, the raw against the denormal-flushed
 checkpoint, each timed against the fp32 matmul peak of the thread count it runs at. Its first lines
@@ -28,12 +28,12 @@ def print_bench(threads: tuple[int, ...], repeat: int) -> bool:
     import numba
     import torch
 
-    from enhancers.darklighter import DarkLighter
+    from toolkit.core.registry import create_enhancer
     from enhancers.darklighter.model import MENet
     from toolkit.core.weights import load_weights
 
     try:
-        fast, plain = DarkLighter(), DarkLighter(fast=False)
+        fast, plain = create_enhancer("darklighter"), create_enhancer("darklighter", fast=False)
     except Exception as exc:  # no checkpoint here: say so in one line, the other entries still run
         print(f"darklighter: not runnable here ({exc})")
         return False

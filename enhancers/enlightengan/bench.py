@@ -1,4 +1,4 @@
-"""EnlightenGAN's entry in ``toolkit bench enhancers`` (declared in its row of :mod:`enhancers`).
+"""EnlightenGAN's entry in ``toolkit bench enhancers`` (declared with the enhancer in its package's ``__init__``).
 
 Its generator (250,080 MAC per padded pixel), plain module against the oneDNN fast path, at full
 resolution (map_size off) against each thread count's fp32 matmul peak, then the plain module on one
@@ -16,6 +16,7 @@ import numpy as np
 from enhancers.bench_helpers import standin_weights
 from toolkit.core.paths import SHARED_REFERENCE
 from toolkit.core.timing import best_ms, matmul_gflops, thread_count
+from toolkit.core.registry import ENHANCERS
 
 #: best of at most this many: each call of the generator takes up to seconds
 MAX_REPEAT = 2
@@ -29,9 +30,7 @@ def benched_weights() -> Optional[str]:
     """The user's EnlightenGAN weights, else the reference's random-BN stand-in weights made once in
     the cache by ../shared/reference/enlightengan/make_weights.py (speed does not depend on values);
     None when neither is there."""
-    from enhancers.enlightengan import EnlightenGAN
-
-    found = EnlightenGAN.default_weights()
+    found = ENHANCERS.default_file("enlightengan")
     if found or not STANDIN_SCRIPT.is_file():
         return found
     return standin_weights("enlightengan", "standin_bnrandom_200_net_G_A.pth", STANDIN_SCRIPT, "--bn", "random")
@@ -43,7 +42,7 @@ def print_bench(threads: tuple[int, ...], repeat: int) -> bool:
     frame. False if fast and plain differ by more than 2e-5; True when skipped (no weights, no oneDNN)."""
     import torch
 
-    from enhancers.enlightengan import EnlightenGAN
+    from enhancers.enlightengan.enhancer import EnlightenGAN
     from enhancers.enlightengan.model import MACS_PER_PIXEL, attention_map, pads
 
     weights = benched_weights()

@@ -1,4 +1,4 @@
-"""HighlightNet's entry in ``toolkit bench enhancers`` (declared in its row of :mod:`enhancers`):
+"""HighlightNet's entry in ``toolkit bench enhancers`` (declared with the enhancer in its package's ``__init__``):
 the faithful module against the fast path at 287² and 960×540 (:func:`print_placement_bench`)."""
 
 from __future__ import annotations

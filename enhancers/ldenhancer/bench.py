@@ -1,4 +1,4 @@
-"""LDEnhancer's entry in ``toolkit bench enhancers`` (declared in its row of :mod:`enhancers`).
+"""LDEnhancer's entry in ``toolkit bench enhancers`` (declared with the enhancer in its package's ``__init__``).
 
 The faithful module (the authors' structure, ``fast=False``) against the fast path, both in the
 tracking placement at full resolution (uint8 BGR in, padded, curves, clamped, uint8 out), on a 287²
@@ -23,12 +23,13 @@ def print_bench(threads: tuple[int, ...], repeat: int) -> bool:
     warm-up: seconds per frame), at each of ``threads``. False if the outputs differ by more than 1e-5."""
     import torch
 
-    from enhancers.ldenhancer import LDEnhancer
+    from toolkit.core.registry import create_enhancer
     from enhancers.ldenhancer.fast import macs
     from enhancers.ldenhancer.model import padded_side
 
     try:
-        fast, plain = LDEnhancer(map_size=None), LDEnhancer(map_size=None, fast=False)
+        fast, plain = (create_enhancer("ldenhancer", map_size=None),
+                       create_enhancer("ldenhancer", map_size=None, fast=False))
     except Exception as exc:  # no checkpoint here: say so in one line, the other entries still run
         print(f"ldenhancer: not runnable here ({exc})")
         return False

@@ -1,5 +1,5 @@
-"""LIME's benchmarks: its entry in ``toolkit bench enhancers`` (:func:`print_bench`, declared in its row
-of :mod:`enhancers`), one line that puts its speed beside the learned enhancers' and its 287² patch on
+"""LIME's benchmarks: its entry in ``toolkit bench enhancers`` (:func:`print_bench`, declared with the enhancer
+in :mod:`enhancers.lime`), one line that puts its speed beside the learned enhancers' and its 287² patch on
 shared cores; and ``toolkit bench lime`` (:func:`bench_solver`), its solver against the direct sparse
 solve and the Python-loop port, with the solver's relative error."""
 
@@ -22,7 +22,7 @@ def print_bench(threads: tuple[int, ...], repeat: int) -> bool:
     import cv2
     import numba
 
-    from enhancers.lime import LIME
+    from enhancers.lime.enhancer import LIME
 
     lime = LIME()
     if NIGHT_FRAME.is_file():  # a native-resolution crop of the night frame, and the frame downscaled
@@ -59,7 +59,8 @@ def bench_solver(repeat: int = 5) -> int:
     import cv2
     import numba
 
-    from enhancers.lime import LIME, measure
+    from enhancers.lime import measure
+    from enhancers.lime.enhancer import LIME
 
     shared = SHARED_DATA
     lime_dir, night_dir = shared / "lime_lowlight", shared / "uavdark135_person11"

@@ -1,4 +1,4 @@
-"""SCT's entry in ``toolkit bench enhancers`` (declared in its row of :mod:`enhancers`).
+"""SCT's entry in ``toolkit bench enhancers`` (declared with the enhancer in its package's ``__init__``).
 
 The faithful module against the fast path (oneDNN convolutions with fused post-ops, the maps' resize
 and the 8 curve steps fused per pixel in numba), on uint8 images of 287² and 960×540, against each
@@ -16,6 +16,7 @@ import numpy as np
 from enhancers.bench_helpers import dark_images, standin_weights
 from toolkit.core.paths import SHARED_REFERENCE
 from toolkit.core.timing import best_ms, matmul_gflops, thread_count
+from toolkit.core.registry import ENHANCERS
 
 #: the golden tolerance of the float output; the uint8 images may differ by one grey level
 OUTPUT_LIMIT = 1e-5
@@ -27,9 +28,7 @@ SIZES = ((287, 287), (540, 960))
 def benched_weights() -> Optional[str]:
     """The user's model_latest.pth, else the reference's stand-in weights made once in the cache by
     ../shared/reference/sct/make_weights.py (speed does not depend on values); None when neither is there."""
-    from enhancers.sct import SCT
-
-    found = SCT.default_weights()
+    found = ENHANCERS.default_file("sct")
     if found or not STANDIN_SCRIPT.is_file():
         return found
     return standin_weights("sct", "standin_seed20210131_model_latest.pth", STANDIN_SCRIPT)
@@ -42,7 +41,7 @@ def print_bench(threads: tuple[int, ...], repeat: int) -> bool:
     import numba
     import torch
 
-    from enhancers.sct import SCT
+    from enhancers.sct.enhancer import SCT
     from enhancers.sct.model import MACS
 
     weights = benched_weights()

@@ -1,4 +1,4 @@
-"""Zero-DCE's entry in ``toolkit bench enhancers`` (declared in its row of :mod:`enhancers`): one
+"""Zero-DCE's entry in ``toolkit bench enhancers`` (declared with the enhancer in its package's ``__init__``): one
 line, its plain module against its pruned fast path on a 287² patch, and the fast path on shared
 cores."""
 
@@ -18,10 +18,10 @@ def print_bench(threads: tuple[int, ...], repeat: int) -> bool:
     the maps differ by more than 1e-5."""
     import torch
 
-    from enhancers.zerodce import ZeroDCE
+    from toolkit.core.registry import create_enhancer
 
     try:
-        fast, plain = ZeroDCE(), ZeroDCE(fast=False)
+        fast, plain = create_enhancer("zerodce"), create_enhancer("zerodce", fast=False)
     except Exception as exc:  # no checkpoint here: say so in one line, the other entries still run
         print(f"zerodce: not runnable here ({exc})")
         return False

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import Optional
 
-from enhancers.zerodce import DCENet as model_class  # noqa: F401 (the recipe's network)
+from enhancers.zerodce.enhancer import DCENet as model_class  # noqa: F401 (the recipe's network)
 from toolkit.core.errors import ToolkitError
 
 

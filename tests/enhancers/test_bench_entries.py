@@ -1,5 +1,5 @@
-"""``toolkit bench enhancers`` is the enhancers' own bench entries: each declared in its plug-in's row
-(its extras' ``"bench"``), living in ``enhancers/<name>/bench.py``, run in the order of the rows; the benchmark
+"""``toolkit bench enhancers`` is the enhancers' own bench entries: each declared with its enhancer
+(its extras' ``"bench"``), living in ``enhancers/<name>/bench.py``, run in the order of ``enhancers.LOCATIONS``; the benchmark
 itself names no enhancer, so a new one brings its measurements without an edit of the toolkit."""
 
 from __future__ import annotations

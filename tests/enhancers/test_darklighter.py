@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 import torch
 
-from enhancers.darklighter import DarkLighter
+from enhancers.darklighter.enhancer import DarkLighter
 from enhancers.darklighter.model import MENet
 from enhancers.learned import DEAD_WEIGHT, FastConvGraph, to_network_input
 from toolkit.core.weights import load_weights

@@ -15,7 +15,7 @@ import torch
 from enhancers.darklighter.model import MENet
 from enhancers.learned import to_network_input
 from toolkit.core.weights import load_weights
-from enhancers.zerodce import DCENet
+from enhancers.zerodce.enhancer import DCENet
 from tests.conftest import shared_path
 from toolkit.cli import main
 

@@ -25,11 +25,11 @@ import numpy as np
 import pytest
 import torch
 
-from enhancers.enlightengan import EnlightenGAN, EnlightenGANGenerator, load_generator
+from enhancers.enlightengan.enhancer import EnlightenGAN, EnlightenGANGenerator, load_generator
 from enhancers.enlightengan.model import attention_map, network_input, saved_image
 from tests.conftest import REPO, shared_path
 from toolkit.core.errors import ToolkitError
-from toolkit.core.registry import create_enhancer
+from toolkit.core.registry import ENHANCERS, create_enhancer
 
 SMALL = ["crop127x127", "crop255x143", "crop145x160", "wide2403x37", "lime6"]
 LARGE = ["lime4", "lime2", "lime10", "uav00001_1280x720", "uav00001"]
@@ -177,18 +177,16 @@ def test_a_wrong_file_is_a_one_line_error_naming_the_keys(weights, tmp_path):
 
 
 def test_without_weights_the_error_says_where_the_authors_publish_them():
-    if EnlightenGAN.default_weights() is not None:
+    if ENHANCERS.default_file("enlightengan") is not None:
         pytest.skip("a 200_net_G_A.pth is installed where its tag enlightengan.authors looks")
-    with pytest.raises(ToolkitError) as info:
-        EnlightenGAN()
-    message = str(info.value)
-    assert "\n" not in message and "github.com/VITA-Group/EnlightenGAN" in message
-    assert "Google Drive" in message and "--enhancer-weights" in message
-    assert EnlightenGAN.availability()[0] is False
+    with pytest.raises(ToolkitError, match="no weights given; build it by name .*--enhancer-weights PATH"):
+        EnlightenGAN()  # the class itself looks up no default: its tag is declared once, in its package
+    ok, why = ENHANCERS.get("enlightengan").availability()
+    assert ok is False and "github.com/VITA-Group/EnlightenGAN" in why and "Google Drive" in why
     with pytest.raises(ToolkitError) as info:  # by name, as the command line builds it: the tag's file, named
         create_enhancer("enlightengan")
     message = str(info.value)
-    assert "\n" not in message and "Google Drive" in message
+    assert "\n" not in message and "Google Drive" in message and "github.com/VITA-Group/EnlightenGAN" in message
     assert message.startswith(f"{REPO / 'enhancers/enlightengan/weights/200_net_G_A.pth'}: enhancer "
                               "enlightengan.authors: weights file not found")
 

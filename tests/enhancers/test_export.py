@@ -10,10 +10,10 @@ import onnxruntime as ort
 import pytest
 import torch
 
-from enhancers.darklighter import DarkLighter
+from enhancers.darklighter.enhancer import DarkLighter
 from enhancers.export import export_onnx
 from enhancers.learned import to_network_input
-from enhancers.zerodce import ZeroDCE
+from enhancers.zerodce.enhancer import ZeroDCE
 from tests.conftest import shared_path
 from toolkit.cli import main
 from toolkit.core.errors import ToolkitError

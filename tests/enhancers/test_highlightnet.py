@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 import torch
 
-from enhancers.highlightnet import HighlightNet
+from enhancers.highlightnet.enhancer import HighlightNet
 from tests.conftest import shared_path
 from tests.enhancers.placement_helpers import (FLOAT_TOLERANCE, GREY_LEVELS, bad_checkpoints, fed, golden, official,
                                                refuses_in_one_line, residuals, runs_in_every_mode)

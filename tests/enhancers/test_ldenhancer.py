@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 import torch
 
-from enhancers.ldenhancer import LDEnhancer
+from enhancers.ldenhancer.enhancer import LDEnhancer
 from enhancers.ldenhancer.model import LDEnhancerNet, authors_padded_side, pad, padded_side
 from tests.conftest import shared_path
 from toolkit.cli import main

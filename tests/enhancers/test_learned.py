@@ -9,9 +9,9 @@ import pytest
 import torch
 import torch.nn.functional as F
 
-from enhancers.darklighter import DarkLighter
+from enhancers.darklighter.enhancer import DarkLighter
 from enhancers.learned import bilinear_taps, to_network_input
-from enhancers.zerodce import ZeroDCE
+from enhancers.zerodce.enhancer import ZeroDCE
 from tests.conftest import shared_path
 
 

@@ -8,7 +8,8 @@ import pytest
 import scipy.sparse as sp
 import scipy.sparse.linalg  # noqa: F401  (sp.linalg)
 
-from enhancers.lime import LIME, measure
+from enhancers.lime import measure
+from enhancers.lime.enhancer import LIME
 from enhancers.lime import solver as S
 from enhancers.lime.solver.assembly import _edge_arrays
 from enhancers.lime.solver.bound import _bound_factors, _energy_bound

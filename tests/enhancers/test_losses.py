@@ -11,7 +11,7 @@ import torch
 
 from enhancers.darklighter import losses as dl
 from enhancers.darklighter.model import MENet
-from enhancers.zerodce import DCENet
+from enhancers.zerodce.enhancer import DCENet
 from enhancers.zerodce import losses as zd
 
 

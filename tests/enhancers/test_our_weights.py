@@ -10,9 +10,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from enhancers.darklighter import DarkLighter
-from enhancers.zerodce import ZeroDCE
+from enhancers.darklighter.enhancer import DarkLighter
+from enhancers.zerodce.enhancer import ZeroDCE
 from tests.conftest import shared_path
+from toolkit.core.registry import ENHANCERS
 
 REPO = Path(__file__).resolve().parents[2]
 OURS = {"darklighter": (DarkLighter, REPO / "enhancers/darklighter/weights/darklighter_synthdark_s350.pth"),
@@ -31,4 +32,5 @@ def test_our_weights_match_their_card_and_light_a_night_crop(name):
     night = np.load(shared_path("reference", name, "golden.npz"))["case0_input_bgr"]  # real UAVDark135 crop
     lit = enhancer(night)
     assert 3 * night.mean() < lit.mean() < 200
-    assert cls.default_weights() is None or "official" in Path(cls.default_weights()).name
+    default = ENHANCERS.default_file(name)
+    assert default is None or "official" in Path(default).name

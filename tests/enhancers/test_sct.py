@@ -19,9 +19,10 @@ import numpy as np
 import pytest
 import torch
 
-from enhancers.sct import SCT, SCTNet
+from enhancers.sct.enhancer import SCT, SCTNet
 from tests.conftest import shared_path
 from toolkit.core.errors import ToolkitError
+from toolkit.core.registry import ENHANCERS, create_enhancer
 
 TOLERANCE = 1e-5
 ONNX_TOLERANCE = 4e-5
@@ -165,13 +166,16 @@ def test_bad_checkpoints_are_one_line_errors(weights, tmp_path):
 
 
 def test_without_weights_the_error_says_where_the_authors_publish_them():
-    if SCT.default_weights() is not None:
+    if ENHANCERS.default_file("sct") is not None:
         pytest.skip("a model_latest.pth is installed where the tag sct.authors looks")
-    with pytest.raises(ToolkitError) as info:
-        SCT()
+    with pytest.raises(ToolkitError) as info:  # by name, as every command builds it: the tag's file, named
+        create_enhancer("sct")
     message = str(info.value)
-    assert "\n" not in message and "github.com/vision4robotics/SCT" in message and "--enhancer-weights" in message
-    assert SCT.availability()[0] is False
+    assert "\n" not in message and "github.com/vision4robotics/SCT" in message and "pass a weights file" in message
+    ok, why = ENHANCERS.get("sct").availability()
+    assert ok is False and "github.com/vision4robotics/SCT" in why
+    with pytest.raises(ToolkitError, match="no weights given; build it by name .*--enhancer-weights PATH"):
+        SCT()
 
 
 # --- commands ----------------------------------------------------------------------------------------

@@ -9,7 +9,7 @@ import torch
 
 from enhancers.learned import DEAD_WEIGHT, to_network_input
 from toolkit.core.weights import load_weights
-from enhancers.zerodce import DCENet, ZeroDCE
+from enhancers.zerodce.enhancer import DCENet, ZeroDCE
 from tests.conftest import shared_path
 
 

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 import torch
 
-from enhancers.zerodce_pp import ZeroDCEPP
+from enhancers.zerodce_pp.enhancer import ZeroDCEPP
 from enhancers.zerodce_pp.model import padding, reflect_pad
 from tests.conftest import shared_path
 from tests.enhancers.placement_helpers import (FLOAT_TOLERANCE, GREY_LEVELS, bad_checkpoints, fed, golden, official,

@@ -211,8 +211,8 @@ def bench_eval(sequences: int, frames: int, runs: int, repeat: int = 3) -> int:
 
 
 def bench_enhancers(repeat: int = 5, threads: tuple = (1, 2), names: Optional[list] = None) -> int:
-    """Every enhancer's own bench entry (its extras' ``"bench"``, a ``"module:function"``, in its row in
-    :mod:`enhancers` or its ``@register_enhancer``; or the function itself), in the order the plug-ins
+    """Every enhancer's own bench entry (its extras' ``"bench"``, a ``"module:function"``, in its declaration
+    (a built-in's package) or its ``@register_enhancer``; or the function itself), in the order the plug-ins
     were declared, or only those of ``names``: each prints its lines (plain module vs fast path, ms
     per patch and frame, share of the fp32 matmul peak at each of ``threads``, best of ``repeat``) and
     says whether its checks passed. 1 if any failed, else 0; a name without an entry is one line."""

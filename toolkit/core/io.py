@@ -30,7 +30,6 @@ from typing import Any, BinaryIO, Iterable, Iterator, Optional
 
 import numpy as np
 
-from toolkit.core.box_scan import scan_boxes
 from toolkit.core.errors import ToolkitError
 
 _SEPARATORS = str.maketrans({",": " ", "\t": " ", ";": " "})
@@ -228,6 +227,8 @@ def read_boxes(path: str | os.PathLike, columns: int = 4) -> np.ndarray:
         raise ToolkitError("file not found", path) from None
     except OSError as exc:
         raise ToolkitError(f"cannot read: {exc.strerror or exc}", path) from None
+    from toolkit.core.box_scan import scan_boxes  # numba: loaded to read boxes, not with every atomic write
+
     values = scan_boxes(raw, columns)  # the usual file in one pass; None leaves it to the rules below
     if values is not None:
         return values

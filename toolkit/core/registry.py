@@ -7,12 +7,16 @@ a class (or factory function) decorated with ``@register_<kind>("name")``; ``cre
 warning naming it. A plug-in in a single file is imported by ``toolkit --plugins FILE``
 (:mod:`toolkit.core.plugin_files`).
 
-**Lazy built-ins.** The packages ``trackers``, ``enhancers`` and ``datasets`` do not import their
-plug-ins: their ``__init__`` *declares* each one (:meth:`Registry.declare`) with the module that
-holds it (``"enhancers.darklighter:DarkLighter"``) and what a lookup needs to know — its one-line
-description, its tags, its extras, an availability check that only looks at files. The module
-(and torch with it) is imported on the first ``entry.factory`` or ``create``, and the declared
-attribute becomes the entry's factory. So ``toolkit list`` and name lookups never import torch.
+**Lazy built-ins.** The packages ``trackers``, ``enhancers`` and ``datasets`` say only *where* their
+plug-ins are: their ``__init__`` lists the modules that declare one (``LOCATIONS``, as mmengine's
+``locations``). Each of those says *what* its plug-in is, without importing torch: it *declares*
+it (:meth:`Registry.declare`) with the ``"module:attribute"`` that holds it
+(``"enhancers.darklighter.enhancer:DarkLighter"``) and what a lookup needs to know — its one-line
+description (or none: then the first line of the attribute's docstring, for a module that is itself
+torch-free), its tags, its extras, an availability check that only looks at files. The registry
+imports the declarations on its first lookup; the plug-in's module (and torch with it) on the first
+``entry.factory`` or ``create``, and the declared attribute becomes the entry's factory. So ``toolkit
+list`` and name lookups never import torch.
 
 **Extras.** A plug-in may carry what other commands can do with it, in ``extras`` (a mapping, in
 its declaration or its ``@register_*``): the registry stores it and knows none of its keys; each
@@ -318,13 +322,13 @@ class Registry:
 
         return decorator if factory is None else decorator(factory)
 
-    def declare(self, name: str, target: str, description: str, *,
+    def declare(self, name: str, target: str, description: Optional[str] = None, *,
                 tags: Optional[Mapping[str, Tag | Mapping[str, Any]]] = None, default_tag: Optional[str] = None,
                 availability: Optional[Callable[[], tuple[bool, str]] | str] = None,
                 defaults: Optional[Mapping[str, Any]] = None, extras: Optional[Mapping[str, Any]] = None) -> None:
         """Declare a built-in plug-in without importing it: ``target`` is ``"module:attribute"``,
         imported on first use; the rest is what a lookup shows (``toolkit list``): the one-line
-        ``description``, its ``tags``, the parameter ``defaults`` it shows, and an ``availability``
+        ``description`` (None: the first line of the attribute's docstring, which imports its module), its ``tags``, the parameter ``defaults`` it shows, and an ``availability``
         check that only looks at files (a function, or the ``"module:attribute"`` of one in a module
         that imports no torch); ``extras``: what commands may do with it (see the module's docstring)."""
         _check_name(name, f"{self.kind} name")
@@ -341,6 +345,7 @@ class Registry:
         name = getattr(obj, "registered_name", None)
         if name is not None:
             return name
+        self.discover()
         target = _target(obj)
         for entry in self._entries.values():
             if entry.target == target:
@@ -381,20 +386,34 @@ class Registry:
 
     # -- discovery ------------------------------------------------------------------------------
     def discover(self) -> None:
-        """Import the built-in package (its declarations, not its plug-ins) and every entry point of
-        this registry's group (once)."""
+        """Import the built-in package, the declarations its ``LOCATIONS`` name (not their plug-ins),
+        and every entry point of this registry's group (once)."""
         if self._discovered or self._discovering:
             return
         self._discovering = True
         try:
             if self.builtin_package:
-                importlib.import_module(self.builtin_package)
+                package = importlib.import_module(self.builtin_package)
+                locations = [f"{self.builtin_package}.{where}" for where in getattr(package, "LOCATIONS", ())]
+                for location in locations:
+                    importlib.import_module(location)
+                self._in_location_order(locations)
             if self.entry_point_group:
                 for ep in metadata.entry_points(group=self.entry_point_group):
                     self._load_entry_point(ep)
         finally:
             self._discovering = False
         self._discovered = True
+
+    def _in_location_order(self, locations: list[str]) -> None:
+        """Put the built-ins in the order of their package's ``LOCATIONS`` (a declaration imported
+        before the first lookup, by importing its plug-in, declared itself early), the rest after."""
+        def rank(entry: Entry) -> int:
+            module = (entry.target or "").split(":")[0]
+            return next((i for i, where in enumerate(locations) if module == where or module.startswith(where + ".")),
+                        len(locations))
+
+        self._entries = dict(sorted(self._entries.items(), key=lambda item: rank(item[1])))  # stable
 
     def _load_entry_point(self, ep: metadata.EntryPoint) -> None:
         dist = getattr(getattr(ep, "dist", None), "name", None) or ep.value

@@ -542,7 +542,6 @@ class DiMP50Tracker(DiMPTracker):
     """dimp50: ``pytracking/parameter/dimp/dimp50.py`` with ``dimpnet50``."""
 
     variant = "dimp50"
-    registered_name = "dimp50"
     base_params = DIMP50
 
 
@@ -550,5 +549,4 @@ class PrDiMP50Tracker(DiMPTracker):
     """prdimp50: ``pytracking/parameter/dimp/prdimp50.py`` with ``klcedimpnet50``."""
 
     variant = "prdimp50"
-    registered_name = "prdimp50"
     base_params = PRDIMP50

@@ -312,7 +312,7 @@ def test_train_resume_with_the_payload_in_the_checkpoint(tmp_path, capsys):
 
 
 def test_lime_refuses_images_over_its_pixel_limit():
-    from enhancers.lime import LIME
+    from enhancers.lime.enhancer import LIME
     from toolkit.core.errors import ToolkitError
 
     image = np.zeros((30, 40, 3), np.uint8)

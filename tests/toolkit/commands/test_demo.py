@@ -72,7 +72,7 @@ def test_synthdark_night_is_harder_than_its_day_twins(quick):
 
 
 def test_check_fails_for_an_altered_enhancer(quick, tmp_path, monkeypatch, capsys):
-    from enhancers.darklighter import DarkLighter
+    from enhancers.darklighter.enhancer import DarkLighter
 
     root, _ = quick
     runs = tmp_path / "runs"

@@ -8,7 +8,7 @@ import struct
 import numpy as np
 import pytest
 
-from toolkit.core import io
+from toolkit.core import box_scan, io
 from toolkit.core.box_scan import scan_boxes
 from toolkit.core.errors import ToolkitError
 
@@ -71,7 +71,7 @@ def test_scanner_never_accepts_what_the_general_path_refuses(tmp_path, monkeypat
             text = "".join(rng.choice(pieces) for _ in range(rng.randint(0, 24)))
         texts.append((text.encode(), columns))
     scanned = [scan_boxes(raw, columns) for raw, columns in texts]
-    monkeypatch.setattr(io, "scan_boxes", lambda data, columns: None)
+    monkeypatch.setattr(box_scan, "scan_boxes", lambda data, columns: None)  # io reads it at each call
     accepted = 0
     for (raw, columns), fast in zip(texts, scanned):
         path.write_bytes(raw)

@@ -99,7 +99,7 @@ def test_every_way_of_naming_files_loads_each_once(tmp_path, monkeypatch, capsys
     ("import numpy\nx = (\n", "{path}:2: syntax error in plug-in file: '(' was never closed"),
     ("import numpy\n\nraise RuntimeError('boom')\n", "{path}:3: importing the plug-in file raised RuntimeError: boom"),
     ("from toolkit.core.registry import register_enhancer\n@register_enhancer('lime')\nclass MyLime:\n    '''x'''\n",
-     "enhancer name 'lime' is registered twice: by enhancers.lime.LIME (builtin) and by "),
+     "enhancer name 'lime' is registered twice: by enhancers.lime.enhancer.LIME (builtin) and by "),
 ], ids=["missing", "syntax-error", "raises", "takes-a-builtin-name"])
 def test_a_broken_file_is_one_line_naming_it(tmp_path, capsys, source, expected):
     path = tmp_path / "broken.py"

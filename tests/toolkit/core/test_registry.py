@@ -130,7 +130,8 @@ def test_a_plugin_taking_a_builtin_name_is_one_line_naming_both(tmp_path):
 def test_looking_names_up_imports_no_torch(tmp_path):
     """``toolkit list`` and ``toolkit eval`` of run folders without run.json (whose names are split
     into tracker and enhancer by the registry, tags included) read the declarations only: neither
-    imports torch (about 3 s) nor any enhancer module."""
+    imports torch (about 3 s) nor any module of an enhancer but its declaration (the packages'
+    ``__init__``, the torch-free modules that declare themselves, and what they share)."""
     code = textwrap.dedent(f'''
         import sys
         from pathlib import Path
@@ -146,8 +147,13 @@ def test_looking_names_up_imports_no_torch(tmp_path):
             (runs / run).mkdir(parents=True)
             (runs / run / "s1.txt").write_text(boxes)
         assert main(["eval", "--dataset", "uavdark135", "--root", str(root), "--results", str(runs)]) == 0
-        heavy = [m for m in sys.modules if m.split(".")[0] == "torch" or m.startswith("enhancers.")]
+        import enhancers
+
+        declarations = {{f"enhancers.{{where}}" for where in enhancers.LOCATIONS}} | {{"enhancers.base", "enhancers.tags"}}
+        heavy = [m for m in sys.modules if m.split(".")[0] == "torch"
+                 or (m.startswith("enhancers.") and m not in declarations)]
         print("IMPORTED", sorted(heavy))
+        assert "enhancers.darklighter" in sys.modules and "enhancers.sct" in sys.modules  # they were read
     ''')
     done = subprocess.run([sys.executable, "-c", code], cwd=REPO, capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, done.stderr[-2000:]

@@ -1,7 +1,7 @@
 """Plug-in tags (``name.tag``, issue 24 item 4) and the declarations of the built-in plug-ins (item 7).
 
-A tag is a named set of constructor parameters declared with its plug-in (the built-ins' in the
-packages' ``__init__``): ``darklighter.synthdark_s350`` loads our weights, ``nanotrack.opencv`` takes
+A tag is a named set of constructor parameters declared with its plug-in (a built-in's where it declares
+itself, its package's ``__init__``): ``darklighter.synthdark_s350`` loads our weights, ``nanotrack.opencv`` takes
 OpenCV's preset, a bare name means the default tag. Run folders are named after the tag; ``toolkit
 list`` shows the tags; an unknown tag or a tag whose file is missing is one line. The declarations
 say what ``toolkit list`` shows without importing a plug-in, and are its only home.

@@ -23,7 +23,7 @@ from tests.toolkit.helpers import plugin_files_forgotten
 ray = require_module("ray", "ray")
 from toolkit.cli import main
 from toolkit.core.io import read_boxes
-from toolkit.core.registry import TRACKERS, create_dataset
+from toolkit.core.registry import ENHANCERS, TRACKERS, create_dataset
 from toolkit.run import JobsFailed, RunSpec, run
 from toolkit.run.ray import RayExecutor, ShippedFiles, init_ray, node_weights_dir
 from trackers.opencv import KCFTracker
@@ -76,11 +76,10 @@ def test_ray_equals_local_on_synthdark_with_shipped_default_weights(ray_address,
     enhancer_ms = read_boxes(on_ray["kcf_darklighter"] / "person02_time.txt", columns=2)[1:, 0]
     assert (enhancer_ms > 0).all()  # DarkLighter did run, on the windows around the target
     # the task loaded DarkLighter's default weights from the object store, written on its node
-    from enhancers.darklighter import DarkLighter
-
-    shipped = ShippedFiles.pack(DarkLighter.default_weights())
+    default = ENHANCERS.default_file("darklighter")
+    shipped = ShippedFiles.pack(default)
     copy = node_weights_dir() / shipped.digest / shipped.name
-    assert copy.read_bytes() == Path(DarkLighter.default_weights()).read_bytes()
+    assert copy.read_bytes() == Path(default).read_bytes()
 
 
 def test_a_plugin_file_travels_to_the_tasks_by_value(ray_address, rendered, tmp_path):

@@ -48,7 +48,7 @@ def _worker_numba_state():
     import numba
     import numpy as np
 
-    from enhancers.lime import LIME
+    from enhancers.lime.enhancer import LIME
 
     LIME()(np.full((200, 300, 3), 40, np.uint8))  # cached threaded kernels start numba's pool
 
