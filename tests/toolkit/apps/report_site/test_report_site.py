@@ -13,6 +13,7 @@ import os
 import re
 import shutil
 import tempfile
+import time
 from html.parser import HTMLParser
 from pathlib import Path
 
@@ -238,8 +239,26 @@ CHROMIUM_FLAGS = ("--headless", "--no-sandbox", "--disable-gpu", "--disable-quic
                   "--window-size=1400,1000")
 
 
+#: seconds the browser test waits for an install that CI runs beside the tests (.ci/run)
+BROWSER_INSTALL_TIMEOUT = 900
+
+
+def _wait_for_browser_install() -> None:
+    """Where CI installs Chromium beside the tests, the file ``$BROWSER_INSTALL_DONE`` appears when
+    the install has ended, holding ``ok`` or ``failed``."""
+    done = os.environ.get("BROWSER_INSTALL_DONE")
+    if not done:
+        return
+    deadline = time.monotonic() + BROWSER_INSTALL_TIMEOUT
+    while not os.path.exists(done) and time.monotonic() < deadline:
+        time.sleep(1)
+    if not os.path.exists(done) or open(done).read().strip() != "ok":
+        pytest.fail(f"the Chromium install beside the tests failed or did not end ({done}; its output is above)")
+
+
 @pytest.fixture(scope="module")
 def browser():
+    _wait_for_browser_install()
     chromium = shutil.which("chromium") or shutil.which("chromium-browser")
     driver_path = shutil.which("chromedriver")
     try:
