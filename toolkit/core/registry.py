@@ -328,8 +328,9 @@ class Registry:
                 defaults: Optional[Mapping[str, Any]] = None, extras: Optional[Mapping[str, Any]] = None) -> None:
         """Declare a built-in plug-in without importing it: ``target`` is ``"module:attribute"``,
         imported on first use; the rest is what a lookup shows (``toolkit list``): the one-line
-        ``description`` (None: the first line of the attribute's docstring, which imports its module), its ``tags``, the parameter ``defaults`` it shows, and an ``availability``
-        check that only looks at files (a function, or the ``"module:attribute"`` of one in a module
+        ``description`` (None: the first line of the attribute's docstring, which imports its
+        module), its ``tags``, the parameter ``defaults`` it shows, and an ``availability`` check
+        that only looks at files (a function, or the ``"module:attribute"`` of one in a module
         that imports no torch); ``extras``: what commands may do with it (see the module's docstring)."""
         _check_name(name, f"{self.kind} name")
         if name in self._entries:
