@@ -16,7 +16,7 @@ __all__ = ["DarkLighter", "MENet"]
 
 
 class DarkLighter(LearnedEnhancer):
-    """DarkLighter ME-Net (IROS 2021): 8 illumination-gain and noise maps, S_i = (S_{i-1} - N_i) * E_i."""
+    """ME-Net's maps lighting the image in 8 gain/noise steps (description, tags: :mod:`enhancers.darklighter`)."""
 
     peak_bytes_per_pixel = 670  # measured at full resolution (docs/memory.md)
 

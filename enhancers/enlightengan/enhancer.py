@@ -49,7 +49,7 @@ def load_generator(model: torch.nn.Module, path: str | os.PathLike) -> int:
 
 
 class EnlightenGAN(Enhancer):
-    """EnlightenGAN (TIP 2021): attention-guided U-Net generator, output = x + A·G(x, A)."""
+    """The authors' generator and test pipeline (its description and tags: :mod:`enhancers.enlightengan`)."""
 
     peak_bytes_per_pixel = 1151  # measured at full resolution (docs/memory.md)
 

@@ -20,7 +20,7 @@ __all__ = ["HighlightNet", "HighlightNetModule"]
 
 
 class HighlightNet(PlacementEnhancer):
-    """HighlightNet (IROS 2022): a transformer-set curve v^(γ^r) − soft truncation, as UAV trackers' crops get it."""
+    """The authors' network on a crop, element 0 of its output (description, tags: :mod:`enhancers.highlightnet`)."""
 
     peak_bytes_per_pixel = 172  # measured at full resolution (docs/memory.md)
 

@@ -53,7 +53,7 @@ def _upsampled_steps(bgr, maps, rows, cols, out, quantize):  # cached: see upsam
 
 
 class LDEnhancer(Enhancer):
-    """LDEnhancer (2024): light/content split at 1/16, cross-attention, 4 curve steps x + (e_i - s_i)(x² - x)."""
+    """The authors' network in its tracking placement (its description and tags: :mod:`enhancers.ldenhancer`)."""
 
     peak_bytes_per_pixel = 514  # measured at full resolution (docs/memory.md)
 

@@ -70,7 +70,7 @@ def _recompose(bgr, t, floor, gamma):  # round(clip(S / max(T, floor)^γ, 0, 1) 
 
 
 class LIME(Enhancer):
-    """LIME (TIP 2017): illumination map = refined max-RGB, image / map^γ; no learned parameters.
+    """The illumination-map enhancer of the module's docstring (declared in :mod:`enhancers.lime`).
 
     Parameters (defaults from the paper where it gives them):
         alpha: weight α of the smoothness term (0.15).

@@ -106,7 +106,7 @@ def _upsampled_steps(bgr, maps, rows, cols, out, quantize):
 
 
 class SCT(Enhancer):
-    """SCT (RA-L 2022): U-Net with spatial and channel window transformers on a 112² copy, 8 curve steps."""
+    """The authors' network in its tracking placement (its description and tags: :mod:`enhancers.sct`)."""
 
     peak_bytes_per_pixel = 31  # measured at full resolution (docs/memory.md)
 

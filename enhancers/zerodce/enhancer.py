@@ -94,7 +94,7 @@ class DCENet(nn.Module):
 
 
 class ZeroDCE(LearnedEnhancer):
-    """Zero-DCE (CVPR 2020): 8 iterations of a pixel-wise quadratic curve, x + r(x² - x)."""
+    """DCE-Net's 8 curve maps applied to the image (its description and tags: :mod:`enhancers.zerodce`)."""
 
     peak_bytes_per_pixel = 870  # measured at full resolution (docs/memory.md)
 

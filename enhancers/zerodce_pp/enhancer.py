@@ -23,7 +23,7 @@ __all__ = ["ZeroDCEPP", "ZeroDCEPPNet"]
 
 
 class ZeroDCEPP(PlacementEnhancer):
-    """Zero-DCE++ (TPAMI 2021): one curve map from a 1/12-resolution copy, 8 iterations x + r(x² − x)."""
+    """The authors' network in LDEnhancer's tracking placement (description, tags: :mod:`enhancers.zerodce_pp`)."""
 
     peak_bytes_per_pixel = 34  # measured at full resolution (docs/memory.md)
 

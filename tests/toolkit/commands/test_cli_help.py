@@ -1,4 +1,5 @@
-"""Every command's ``--help`` renders: a literal ``%`` in a help string is an argparse format code."""
+"""Every command's ``--help`` renders (a literal ``%`` in a help string is an argparse format code), and a closed
+output pipe ends a command quietly."""
 
 from __future__ import annotations
 
@@ -44,3 +45,16 @@ def test_help_from_the_installed_entry_point():
                           timeout=120)
     assert done.returncode == 0, done.stderr[-500:]
     assert "Traceback" not in done.stderr
+
+
+def test_a_reader_that_goes_away_ends_the_command_quietly(monkeypatch, capsys):
+    """`toolkit eval ... | head`: the closed pipe ends the command with the shell's SIGPIPE status, no
+    traceback (as for any Unix filter)."""
+    import toolkit.commands.list as listing
+
+    def print_into_a_closed_pipe(args):
+        raise BrokenPipeError(32, "Broken pipe")
+
+    monkeypatch.setattr(listing, "run", print_into_a_closed_pipe)
+    assert main(["list"]) == 141
+    assert capsys.readouterr().err == ""

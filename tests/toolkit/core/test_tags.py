@@ -188,3 +188,19 @@ def test_train_init_takes_a_file_or_a_tag(tmp_path):
     assert weights_file_or_tag(tmp_path / "mine.pth") == str(tmp_path / "mine.pth")  # a file, missing or not
     assert weights_file_or_tag(Path("darklighter.pth")) == "darklighter.pth"  # no such tag: a file name
     assert weights_file_or_tag(None) is None
+
+
+@pytest.mark.parametrize("package", ["trackers", "enhancers", "datasets"])
+def test_every_module_that_declares_a_plugin_is_listed_where_the_registry_looks(package):
+    """A built-in's module declares it, its package's ``LOCATIONS`` says where: a declaring module that
+    is not listed would be silently missing from ``toolkit list`` and every lookup."""
+    import importlib
+    import re
+
+    listed = set(importlib.import_module(package).LOCATIONS)
+    declaring = set()
+    for path in sorted((REPO / package).rglob("*.py")):
+        if re.search(r"^\s*[A-Z]+\.declare(_chain)?\(", path.read_text(), re.M):
+            module = path.relative_to(REPO / package).with_suffix("")
+            declaring.add(str(module.parent if module.name == "__init__" else module).replace("/", "."))
+    assert declaring == listed
