@@ -46,7 +46,7 @@ def test_a_chain_is_a_name_like_any_other():
     ("lime+nosuch", {}, "unknown enhancer 'nosuch'"),
     ("lime++nlmeans", {}, "empty stage"),
     ("zerodce+darklighter", {"weights": "x.pth"}, "weights would go to zerodce, darklighter"),
-    ("lime+nlmeans", {"nosuch": 1}, "does not accept these parameters"),
+    ("lime+nlmeans", {"nosuch": 1}, "enhancer lime[+]nlmeans has no parameter 'nosuch' [(]it takes: "),
     ("lime+nlmeans", {"template_window": 4}, "odd integer"),
     ("lime+nlmeans", {"alpha": -1.0}, "enhancer lime: parameter alpha=-1.0"),  # a stage's own bounds
 ])

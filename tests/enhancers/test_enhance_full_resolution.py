@@ -97,7 +97,7 @@ def test_run_and_track_pass_map_size_to_the_enhancer():
     def specs(*map_size: str):
         args = build_parser().parse_args(["run", "--tracker", "csrt", "--enhancer", "darklighter,identity",
                                           "--mode", "frame", *map_size])
-        return {s.enhancer: s.enhancer_params for s in specs_from_args(args)}
+        return {s.enhancer.name: s.enhancer.params for s in specs_from_args(args)}
 
     assert specs() == {"darklighter": {}, "identity": {}}  # the enhancer's tracking default (320 px)
     assert specs("--map-size", "0") == {"darklighter": {"map_size": None}, "identity": {}}  # those with maps

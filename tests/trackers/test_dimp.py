@@ -533,15 +533,15 @@ def test_weights_folder_serves_both_trackers(tmp_path, monkeypatch):
 def test_roi_and_frame_modes_run_through_the_stepper(checkpoints, runs, mode):
     """The runner enhances a window (roi) or the whole frame (frame) for DiMP as for any tracker: the
     tracker sees the enhanced pixels, so it leaves the golden (un-enhanced) track."""
-    from toolkit.run import GroupStepper, RunSpec
+    from toolkit.run import GroupStepper, PluginSpec, RunSpec
 
     images = runs.images("dimp50", "boat5")[:2]
     box = runs.meta("dimp50")["sequences"]["boat5"]["init_box_xywh"]
     old = torch.get_num_threads()
     torch.set_num_threads(1)
     try:
-        stepper = GroupStepper([RunSpec("dimp50", "lime", mode=mode,
-                                        tracker_params={"weights": str(checkpoints["dimp50"])})], box)
+        stepper = GroupStepper([RunSpec(PluginSpec("tracker", "dimp50", {"weights": str(checkpoints["dimp50"])}), "lime",
+                                        mode=mode)], box)
         first = stepper.step(images[0], 0)[0]
         second = stepper.step(images[1], 1)[0]
     finally:

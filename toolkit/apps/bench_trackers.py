@@ -20,7 +20,8 @@ import cv2
 import numpy as np
 
 from toolkit.core.paths import SHARED
-from toolkit.core.registry import ENHANCERS, create_enhancer, create_tracker
+from toolkit.core.plugin_spec import PluginSpec
+from toolkit.core.registry import ENHANCERS
 from toolkit.core.weights import find_weights
 from toolkit.run.stepper import TimedEnhancer
 
@@ -105,13 +106,14 @@ def bench_trackers(frames: int = 30) -> int:
     for name in ("nanotrack", "siamapn", "siamrpnpp", "dimp50", "prdimp50"):
         params, note = _tracker_params(name)
         try:
-            create_tracker(name, **params)
+            tracker_spec = PluginSpec("tracker", name, params).validated()
+            tracker_spec.build()
         except Exception as exc:
             print(f"{name:<11} not runnable here: {exc}")
             continue
         for enhancer_name in [None] + enhancers:
-            tracker = create_tracker(name, **params)
-            enhancer = None if enhancer_name is None else create_enhancer(enhancer_name)
+            tracker = tracker_spec.build()  # a fresh one per enhancer: a tracker keeps state
+            enhancer = None if enhancer_name is None else PluginSpec("enhancer", enhancer_name).build()
             fps, share = _time_run(tracker, images, enhancer)
             print(f"{name:<11} {enhancer_name or '-':<17} {fps:8.1f} {1000 / fps:9.1f} {100 * share:10.1f}%  {note}")
     return 0

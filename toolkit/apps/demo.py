@@ -29,7 +29,7 @@ from toolkit.figures.plots import plot_report
 from toolkit.core.errors import ToolkitError
 from toolkit.core.registry import ENHANCERS, TRACKERS, create_dataset
 from toolkit.apps.report_site import ReportSource, build_site
-from toolkit.run import RunSpec, run
+from toolkit.run import PluginSpec, RunSpec, run
 
 CORE_TRACKERS = ("csrt", "kcf")
 LEARNED_TRACKERS = ("nanotrack", "siamapn")  # join when their weights are found
@@ -71,7 +71,7 @@ def demo_grid(trackers: Optional[list[str]] = None,
     enhancers = [e for e in enhancers if e in ENHANCERS and ENHANCERS.get(e).availability()[0]]
     night, day = [], []
     for tracker in trackers:
-        mode = "patch" if getattr(TRACKERS.get(tracker).factory, "supports_patch", False) else "frame"
+        mode = "patch" if PluginSpec("tracker", tracker).supports_patch else "frame"
         night += [RunSpec(tracker, e, mode=mode) for e in enhancers]
         day.append(RunSpec(tracker, "identity", mode=mode))
     return night, day
@@ -129,7 +129,7 @@ def demo(results: Path = Path("runs"), out: Optional[Path] = None, quick: bool =
     reports = {}
     for light, specs in (("day", day_specs), ("night", night_specs)):
         dataset = create_dataset("synthdark" if light == "night" else "synthdark_day").select(subset)
-        names = sorted({s.tracker for s in specs}), sorted({s.enhancer for s in specs})
+        names = sorted({s.tracker.name for s in specs}), sorted({s.enhancer.name for s in specs})
         print(f"== {dataset.name}: {len(dataset)} sequences, {dataset.num_frames} frames; "
               f"{', '.join(names[0])} × {', '.join(names[1])}", flush=True)
         run(dataset, specs, results, workers=workers, force=force, progress=progress)

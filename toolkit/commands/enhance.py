@@ -44,7 +44,6 @@ def run(args) -> int:
 
     from datasets.base import list_images, read_image
     from toolkit.core.io import atomic_write_bytes
-    from toolkit.core.registry import create_enhancer
     from toolkit.core.signals import safe_point, signals_held, stop_on_signals
 
     if args.memory_limit is not None:
@@ -76,8 +75,7 @@ def run(args) -> int:
                                     explicit=args.map_size is not None)}
     # Ctrl-C, SIGTERM, SIGHUP: after the image in hand is written whole (the CLI's one line)
     with stop_on_signals(f"the images written to {args.out} are whole; the others were not written"):
-        enhancer = create_enhancer(args.enhancer, **flags.plugin_params("enhancer", args.enhancer, args.enhancer_param,
-                                                                        given))
+        enhancer = flags.plugin_spec("enhancer", args.enhancer, args.enhancer_param, given).build()
         with signals_held():
             for path in tqdm(files, desc=args.enhancer, unit="image", disable=True if args.no_progress else None):
                 ok, png = cv2.imencode(".png", enhancer(read_image(path)))

@@ -37,12 +37,13 @@ def add_arguments(sub) -> None:
 
 def run(args) -> int:
     from enhancers.export import export_onnx, output_names
-    from toolkit.core.registry import ENHANCERS, create_enhancer
+    from toolkit.core.registry import ENHANCERS
 
     if not ENHANCERS.get(args.enhancer).extras.get("export"):
         exportable = [e.name for e in ENHANCERS if e.extras.get("export")]
         raise ToolkitError(f"enhancer {args.enhancer} has no network to export (exportable: {', '.join(exportable)})")
-    enhancer = create_enhancer(args.enhancer, **flags.weights_param("enhancer", args.enhancer, args.enhancer_weights))
+    enhancer = flags.plugin_spec("enhancer", args.enhancer, [],
+                                 flags.weights_param("enhancer", args.enhancer, args.enhancer_weights)).build()
     path = export_onnx(enhancer, args.out, None if args.dynamic_size else args.size, args.opset)
     size = "dynamic batch×3×H×W" if args.dynamic_size else f"1×3×{args.size[0]}×{args.size[1]}"
     print(f"{path}: {path.stat().st_size / 1024:.0f} KiB, opset {args.opset}, input image {size}, outputs "

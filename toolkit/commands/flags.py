@@ -143,35 +143,25 @@ def add_param_arguments(p: argparse.ArgumentParser, tracker: bool) -> None:
                         "(repeatable; recorded in run.json)")
 
 
-def plugin_params(kind: str, name: str, pairs: list, given: dict) -> dict:
-    """``given`` (from the dedicated flags) plus ``--<kind>-param`` pairs; a clash is an error, a
-    parameter the plug-in does not take is a one-line error naming what it takes, and a value its
-    constructor does not admit (a NaN, a string for a number, a FIFO for weights) is refused here,
-    before the command writes anything (:meth:`toolkit.core.registry.Registry.check_arguments`)."""
-    import inspect
+def plugin_spec(kind: str, name: str, pairs: list, given: dict):
+    """The :class:`~toolkit.core.plugin_spec.PluginSpec` of ``name`` with ``given`` (from the dedicated
+    flags) and the ``--<kind>-param`` ``pairs``, validated before the command writes anything."""
+    from toolkit.core.plugin_spec import PluginSpec
 
-    from toolkit.core.registry import registry_of
+    return PluginSpec.from_command_line(kind, name, pairs, given)
 
-    registry = registry_of(kind)
-    params = dict(given)
-    for key, value in pairs:
-        if key in params:
-            raise ToolkitError(f"--{kind}-param {key} is given twice (or also by its own flag)")
-        if key in registry.tag_params(name):
-            raise ToolkitError(f"{kind} {name} already sets {key}: give the tag or --{kind}-param {key}, not both")
-        params[key] = value
-    if pairs:
-        try:
-            taken = inspect.signature(registry.get(name).factory).parameters
-        except (TypeError, ValueError):
-            return params
-        if not any(p.kind is inspect.Parameter.VAR_KEYWORD for p in taken.values()):
-            unknown = [key for key, _ in pairs if key not in taken]
-            if unknown:
-                names = ", ".join(k for k in taken if k not in ("self", "device")) or "none"
-                raise ToolkitError(f"{kind} {name} has no parameter {unknown[0]!r} (it takes: {names})")
-    registry.check_arguments(name, **params)  # the values, before any folder, run.json or lock exists
-    return params
+
+def tracker_spec(args, name: str):
+    """The tracker ``name`` as ``run`` and ``track`` read it: --tracker-weights, --tracker-param."""
+    return plugin_spec("tracker", name, args.tracker_param, weights_param("tracker", name, args.tracker_weights))
+
+
+def enhancer_spec(args, name: str, explicit_map_size: bool = True):
+    """The enhancer ``name`` as ``run`` and ``track`` read it: --enhancer-weights, --enhancer-backend,
+    --map-size, --enhancer-param (``explicit_map_size``: an enhancer without maps refuses --map-size)."""
+    return plugin_spec("enhancer", name, args.enhancer_param, {
+        **enhancer_params(name, args.enhancer_weights, args.enhancer_backend, "--enhancer-backend"),
+        **map_size_param(name, args.map_size, explicit=explicit_map_size)})
 
 
 def add_ray_arguments(p: argparse.ArgumentParser) -> None:
@@ -298,11 +288,7 @@ def specs_from_args(args) -> list:
         from toolkit.core.io import safe_component
 
         safe_component(args.name, "run")  # it becomes a folder under --results: no separator, no ..
+    trackers = [tracker_spec(args, t) for t in args.tracker]
+    enhancers = [enhancer_spec(args, e, explicit_map_size=len(args.enhancer) == 1) for e in args.enhancer]
     return [RunSpec(tracker=t, enhancer=e, mode=args.mode, name=args.name, roi_scale=args.roi_scale,
-                    roi_feather=args.roi_feather,
-                    tracker_params=plugin_params("tracker", t, args.tracker_param,
-                                                 weights_param("tracker", t, args.tracker_weights)),
-                    enhancer_params=plugin_params("enhancer", e, args.enhancer_param, {
-                        **enhancer_params(e, args.enhancer_weights, args.enhancer_backend, "--enhancer-backend"),
-                        **map_size_param(e, args.map_size, explicit=len(args.enhancer) == 1)}))
-            for t in args.tracker for e in args.enhancer]
+                    roi_feather=args.roi_feather) for t in trackers for e in enhancers]

@@ -45,14 +45,8 @@ def run(args) -> int:
     from toolkit.apps.track import parse_box, track_video
 
     init_box = parse_box(args.init)
-    spec = RunSpec(tracker=args.tracker, enhancer=args.enhancer, mode=args.mode, roi_scale=args.roi_scale,
-                   roi_feather=args.roi_feather,
-                   tracker_params=flags.plugin_params("tracker", args.tracker, args.tracker_param,
-                                                      flags.weights_param("tracker", args.tracker, args.tracker_weights)),
-                   enhancer_params=flags.plugin_params("enhancer", args.enhancer, args.enhancer_param, {
-                       **flags.enhancer_params(args.enhancer, args.enhancer_weights, args.enhancer_backend,
-                                               "--enhancer-backend"),
-                       **flags.map_size_param(args.enhancer, args.map_size)}))
+    spec = RunSpec(tracker=flags.tracker_spec(args, args.tracker), enhancer=flags.enhancer_spec(args, args.enhancer),
+                   mode=args.mode, roi_scale=args.roi_scale, roi_feather=args.roi_feather)
     stem = f"camera{args.video.strip()}" if args.video.strip().isdigit() else (Path(args.video).stem or "video")
     out = args.out if args.out is not None else flags.DEFAULT_RESULTS / "track" / f"{stem}_{args.tracker}_{args.enhancer}"
     # Ctrl-C, SIGTERM, SIGHUP: between frames; a stopped track keeps nothing (the CLI's one line)

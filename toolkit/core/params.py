@@ -59,14 +59,24 @@ class OneOf:
         return None if value in self.choices else f"must be one of {', '.join(map(str, self.choices))}"
 
 
-def check_parameters(what: str, factory: Callable[..., Any], arguments: Mapping[str, Any],
-                     file_parameters: tuple[str, ...] = ()) -> None:
-    """Refuse, in one line naming ``what`` (``enhancer lime``) and the parameter, any value of
-    ``arguments`` that ``factory``'s signature does not admit (see the module docstring)."""
+_UNREAD = object()
+
+
+def signature_of(factory: Callable[..., Any]) -> Optional[inspect.Signature]:
+    """``factory``'s signature, None for a builtin without one (only the values themselves are checked)."""
     try:
-        signature = inspect.signature(factory)
-    except (TypeError, ValueError):  # a builtin without a signature: only the values themselves
-        signature = None
+        return inspect.signature(factory)
+    except (TypeError, ValueError):
+        return None
+
+
+def check_parameters(what: str, factory: Callable[..., Any], arguments: Mapping[str, Any],
+                     file_parameters: tuple[str, ...] = (), signature: Any = _UNREAD) -> None:
+    """Refuse, in one line naming ``what`` (``enhancer lime``) and the parameter, any value of
+    ``arguments`` that ``factory``'s signature does not admit (see the module docstring).
+    ``signature``: the one the caller has already read (:func:`signature_of`)."""
+    if signature is _UNREAD:
+        signature = signature_of(factory)
     hints = _hints(factory)
     for key, value in arguments.items():
         declared = signature.parameters.get(key) if signature is not None else None

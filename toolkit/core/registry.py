@@ -49,7 +49,7 @@ from pathlib import Path
 from typing import Any, Callable, Iterator, Mapping, Optional
 
 from toolkit.core.errors import DuplicateNameError, ToolkitError, UnknownNameError, first_line
-from toolkit.core.params import check_parameters
+from toolkit.core.params import check_parameters, signature_of
 from toolkit.core.sources import Source, cached, fetch
 
 #: parameters that name files or folders: a tag's are checked to exist before the plug-in is built
@@ -477,18 +477,26 @@ class Registry:
 
     def check_arguments(self, name: str, **kwargs: Any) -> dict[str, Any]:
         """The keyword arguments ``create(name, **kwargs)`` would pass, each checked against the
-        factory's signature (:func:`toolkit.core.params.check_parameters`): a bad keyword or value is
-        a one-line error. Commands call it before they write anything; ``create`` calls it again."""
+        factory's signature, read once: a keyword it does not take is a one-line error naming those it
+        takes; a value it does not admit, one naming the parameter
+        (:func:`toolkit.core.params.check_parameters`). :class:`toolkit.core.plugin_spec.PluginSpec`
+        calls it once and builds what it returned; ``create`` calls it for callers that did not."""
         entry, tag = self.resolve(name)
         arguments = entry.arguments(tag, kwargs)
         factory = entry.factory
-        try:
-            inspect.signature(factory).bind(**arguments)
-        except TypeError as exc:
-            raise ToolkitError(f"{self.kind} {name!r} does not accept these parameters: {exc}") from None
-        except ValueError:  # builtins without a signature: let the call decide
-            pass
-        check_parameters(f"{self.kind} {name}", factory, arguments, FILE_PARAMETERS)
+        signature = signature_of(factory)  # read once, for the names and the values
+        if signature is not None:  # None: a builtin without a signature, the call decides
+            taken = signature.parameters
+            if not any(p.kind is inspect.Parameter.VAR_KEYWORD for p in taken.values()):
+                unknown = [key for key in kwargs if key not in taken]
+                if unknown:
+                    names = ", ".join(k for k in taken if k not in ("self", "device")) or "none"
+                    raise ToolkitError(f"{self.kind} {name} has no parameter {unknown[0]!r} (it takes: {names})")
+            try:
+                signature.bind(**arguments)
+            except TypeError as exc:
+                raise ToolkitError(f"{self.kind} {name!r} does not accept these parameters: {exc}") from None
+        check_parameters(f"{self.kind} {name}", factory, arguments, FILE_PARAMETERS, signature)
         for stage, routed in getattr(factory, "route", lambda _: [])(arguments):  # a chain: each stage's share
             self.check_arguments(stage, **routed)
         return arguments

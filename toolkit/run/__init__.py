@@ -16,7 +16,7 @@ result file as each job comes back. One module per job, each importing only the 
 - ``layout``: run folders on disk (result files, run.json, claiming, the lock)
 - ``config``: what a run folder's boxes depend on, and its digest
 - ``stepper``: the per-frame work (:class:`GroupStepper`, :func:`track_sequence_group`, the roi window)
-- ``spec``: :class:`RunSpec`, the integration mode, building the plug-ins
+- ``spec``: :class:`RunSpec` (two :class:`PluginSpec` values and the mode), the integration mode, building the plug-ins
 """
 
 from __future__ import annotations
@@ -27,13 +27,14 @@ from toolkit.run.layout import RunLock, is_finished, run_dir, write_result
 from toolkit.run.local import LocalExecutor
 from toolkit.run.plan import Job, JobFailure, Plan, group_specs, plan_run
 from toolkit.run.ray import RayExecutor
+from toolkit.core.plugin_spec import PluginSpec
 from toolkit.run.spec import FILE_PARAMS, MODES, ROI_SCALE, RunSpec, build_plugins, resolve_mode
 from toolkit.run.stepper import (GroupStepper, SequenceResult, StepResult, feather_blend, roi_window,
                                  track_sequence, track_sequence_group)
 
 __all__ = [
     "FILE_PARAMS", "MODES", "ROI_SCALE", "GroupStepper", "Job", "JobFailure", "JobsFailed",
-    "LocalExecutor", "Plan", "RayExecutor", "RunFolders", "RunLock", "RunSpec", "RunSummary", "SequenceResult",
+    "LocalExecutor", "Plan", "PluginSpec", "RayExecutor", "RunFolders", "RunLock", "RunSpec", "RunSummary", "SequenceResult",
     "StepResult", "build_plugins", "config_digest", "content_digest", "feather_blend", "group_specs",
     "is_finished", "plan_run", "resolve_mode", "roi_window", "run", "run_config", "run_dir",
     "track_sequence", "track_sequence_group", "write_result",

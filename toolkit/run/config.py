@@ -15,7 +15,7 @@ from pathlib import Path
 from typing import Optional
 
 from datasets.base import Dataset
-from toolkit.core.registry import accepts_parameter
+from toolkit.core.plugin_spec import PluginSpec
 from toolkit.core.sources import sha256_of
 from toolkit.run.spec import FILE_PARAMS, RunSpec
 
@@ -50,8 +50,8 @@ def run_config(dataset: Dataset, spec: RunSpec, mode: str, weights: dict[str, st
         return digests[str(path)]
 
     config = {}
-    for kind, name, params in (("tracker", spec.tracker, spec.tracker_params),
-                               ("enhancer", spec.enhancer, spec.enhancer_params)):
+    for plugin in spec.plugins:
+        kind, params = plugin.kind, plugin.params
         recorded = {}
         for key, value in sorted(params.items()):
             if key == "weights":
@@ -59,10 +59,9 @@ def run_config(dataset: Dataset, spec: RunSpec, mode: str, weights: dict[str, st
             if key in FILE_PARAMS and value is not None and Path(value).exists():
                 value = {"sha256": digest_of(value)}
             recorded[key] = value
-        if device is not None and "device" not in params and accepts_parameter(kind, name, "device", unreadable=False):
+        if device is not None and "device" not in params and plugin.accepts("device"):
             recorded["device"] = device
-        config[kind] = name
-        config[f"{kind}_params"] = recorded
+        config.update(PluginSpec(kind, plugin.name, recorded).record())
         config[f"{kind}_weights"] = digest_of(weights[kind]) if weights.get(kind) else None
     config["mode"] = mode
     config["roi_scale"] = spec.roi_scale if mode == "roi" else None

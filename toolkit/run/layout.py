@@ -32,8 +32,8 @@ from toolkit.run.stepper import SequenceResult
 def run_dir(results: Path, dataset: Dataset, spec: RunSpec) -> Path:
     """``RESULTS/<dataset>/<run>``; a name that is not one path component is an error."""
     if spec.name is None:  # the default run name is made of the plug-in names
-        safe_component(spec.tracker, "tracker")
-        safe_component(spec.enhancer, "enhancer")
+        for plugin in spec.plugins:
+            safe_component(plugin.name, plugin.kind)
     return Path(results) / safe_component(dataset.name, "dataset") / safe_component(spec.run_name, "run")
 
 
@@ -60,8 +60,9 @@ def write_result(folder: Path, sequence: Sequence, result: SequenceResult) -> No
 
 def write_run_metadata(folder: Path, dataset: Dataset, spec: RunSpec, mode: str,
                        config: Optional[dict] = None) -> None:
-    meta = {"tracker": spec.tracker, "enhancer": spec.enhancer, "mode": mode,
-            "tracker_params": spec.tracker_params, "enhancer_params": spec.enhancer_params,
+    tracker, enhancer = (plugin.record() for plugin in spec.plugins)
+    meta = {"tracker": tracker["tracker"], "enhancer": enhancer["enhancer"], "mode": mode,
+            "tracker_params": tracker["tracker_params"], "enhancer_params": enhancer["enhancer_params"],
             "roi_scale": spec.roi_scale if mode == "roi" else None,
             "roi_feather": spec.roi_feather if mode == "roi" else None,
             "dataset": dataset.name, "root": str(dataset.root), "toolkit_version": __version__,

@@ -19,7 +19,7 @@ from toolkit.core.io import safe_component
 from toolkit.run.config import run_config
 from toolkit.run.layout import (RunLock, claim_run_folder, is_finished, remove_stale_temporaries, run_dir,
                                 write_run_metadata)
-from toolkit.run.spec import RunSpec, build_plugins, enhancer_key
+from toolkit.run.spec import RunSpec, resolve_mode
 
 
 @dataclass
@@ -78,18 +78,6 @@ class Plan:
         return f" ({self.skipped} done)" if self.skipped else ""
 
 
-def _loaded_weights(plugin, params: dict) -> Optional[str | list[str]]:
-    """The weights path a plug-in loaded (its ``weights`` attribute), if it is a file or folder here;
-    a chain of enhancers with several learned stages: their paths in stage order."""
-    path = params.get("weights") or getattr(plugin, "weights", None)
-    if isinstance(path, (list, tuple)):
-        found = [str(p) for p in path if isinstance(p, (str, Path)) and Path(p).exists()]
-        return found or None
-    if isinstance(path, (str, Path)) and Path(path).exists():
-        return str(path)
-    return None
-
-
 def plan_run(dataset: Dataset, specs: list[RunSpec], results: Path, force: bool = False, workers: int = 1,
              progress: bool = True, device: Optional[str] = None) -> Plan:
     """Check every spec, lock and claim the run folders, write run.json, prepare the frames, and list the
@@ -106,10 +94,8 @@ def plan_run(dataset: Dataset, specs: list[RunSpec], results: Path, force: bool 
     targets = {spec.run_name: run_dir(results, dataset, spec) for spec in specs}
     modes, weights = {}, {}
     for spec in specs:  # fail fast, before any work, on unknown names, bad parameters or an impossible mode
-        tracker, enhancer, mode = build_plugins(spec)
-        modes[spec.run_name] = mode
-        found = {"tracker": _loaded_weights(tracker, spec.tracker_params),
-                 "enhancer": _loaded_weights(enhancer, spec.enhancer_params)}
+        found = {plugin.kind: plugin.validated().loaded_weights() for plugin in spec.plugins}
+        modes[spec.run_name] = resolve_mode(spec)
         weights[spec.run_name] = {kind: path for kind, path in found.items() if path}
     locks, digests = [], {}
     try:
@@ -144,6 +130,6 @@ def group_specs(specs: list[RunSpec], modes: list[str]) -> list[list[RunSpec]]:
     """Frame-mode runs of the same enhancer and parameters share a pass; every other run goes alone."""
     groups: dict = {}
     for i, (spec, mode) in enumerate(zip(specs, modes)):
-        key = ("frame", spec.enhancer, enhancer_key(spec)) if mode == "frame" else ("alone", i)
+        key = ("frame", spec.enhancer) if mode == "frame" else ("alone", i)
         groups.setdefault(key, []).append(spec)
     return list(groups.values())

@@ -30,7 +30,6 @@ import numpy as np
 
 from toolkit.core import plugin_files
 from toolkit.core.errors import ToolkitError, first_line
-from toolkit.core.registry import accepts_parameter
 from toolkit.run.plan import Job, JobFailure, Plan
 from toolkit.run.spec import FILE_PARAMS, RunSpec
 from toolkit.run.stepper import SequenceResult, track_sequence_group
@@ -178,17 +177,15 @@ def _user_plugins(specs: list[RunSpec]) -> list[tuple[str, str, Callable]]:
     on the nodes)."""
     from ray import cloudpickle
 
-    from toolkit.core.registry import ENHANCERS, TRACKERS
-
     for module in plugin_files.loaded_modules():
         cloudpickle.register_pickle_by_value(module)
     found = []
     for spec in specs:
-        for kind, registry, name in (("tracker", TRACKERS, spec.tracker), ("enhancer", ENHANCERS, spec.enhancer)):
-            entry = registry.get(name)
+        for plugin in spec.plugins:
+            entry = plugin.entry
             shipped = entry.source == "user" or entry.source.startswith(plugin_files.SOURCE_PREFIX)
-            if shipped and (kind, name, entry.factory) not in found:
-                found.append((kind, name, entry.factory))
+            if shipped and (plugin.kind, plugin.name, entry.factory) not in found:
+                found.append((plugin.kind, plugin.name, entry.factory))
     return found
 
 
@@ -209,7 +206,7 @@ def run_task(specs: list[RunSpec], name: str, ground_truth: np.ndarray, encoded:
     """One job inside a Ray worker: the boxes and timings of ``specs`` on one sequence.
 
     ``encoded`` arrives resolved from the object store; ``files`` holds, per spec, the object refs of
-    the weights to write locally, keyed by (params attribute, parameter).
+    the weights to write locally, keyed by (plug-in kind, parameter).
     """
     import ray
 
@@ -221,15 +218,13 @@ def run_task(specs: list[RunSpec], name: str, ground_truth: np.ndarray, encoded:
         _register(plugins)
         local_specs = []
         for spec, refs in zip(specs, files):
-            params = {"tracker_params": dict(spec.tracker_params), "enhancer_params": dict(spec.enhancer_params)}
-            for (attribute, key), ref in refs.items():
-                params[attribute][key] = ray.get(ref).materialise()
-            if use_cuda:  # the task holds GPUs: learned plug-ins with a device parameter use them
-                for attribute, kind, plugin in (("tracker_params", "tracker", spec.tracker),
-                                                ("enhancer_params", "enhancer", spec.enhancer)):
-                    if "device" not in params[attribute] and accepts_parameter(kind, plugin, "device", unreadable=False):
-                        params[attribute]["device"] = "cuda"
-            local_specs.append(dataclasses.replace(spec, **params))
+            local = {}
+            for plugin in spec.plugins:
+                params = {key: ray.get(ref).materialise() for (kind, key), ref in refs.items() if kind == plugin.kind}
+                if use_cuda and "device" not in plugin.params and plugin.accepts("device"):
+                    params["device"] = "cuda"  # the task holds GPUs: learned plug-ins with a device parameter use them
+                local[plugin.kind] = plugin.with_params(**params)
+            local_specs.append(dataclasses.replace(spec, **local))
         return track_sequence_group(local_specs, ShippedSequence(name, ground_truth, encoded, frame_names))
     except ToolkitError as exc:
         return TaskError(str(exc))
@@ -427,19 +422,17 @@ class _Dispatch:
         return self.frames[sequence.name]
 
     def files_of(self, spec: RunSpec) -> dict:
-        """The object refs of the weights ``spec``'s plug-ins load, keyed by (params attribute, parameter)."""
+        """The object refs of the weights ``spec``'s plug-ins load, keyed by (plug-in kind, parameter)."""
         wanted = {}
-        for attribute, kind, plugin in (("tracker_params", "tracker", spec.tracker),
-                                        ("enhancer_params", "enhancer", spec.enhancer)):
-            params = getattr(spec, attribute)
+        for plugin in spec.plugins:
             for key in FILE_PARAMS:
-                path = params.get(key)
-                if path is None and key == "weights" and accepts_parameter(kind, plugin, "weights", unreadable=False):
-                    path = self.plan.weights.get(spec.run_name, {}).get(kind)  # found by default on the driver
+                path = plugin.params.get(key)
+                if path is None and key == "weights" and plugin.accepts("weights"):
+                    path = self.plan.weights.get(spec.run_name, {}).get(plugin.kind)  # found by default on the driver
                 if path is not None:
                     if str(path) not in self.shipped:
                         self.shipped[str(path)] = self.ray.put(ShippedFiles.pack(str(path)))
-                    wanted[(attribute, key)] = self.shipped[str(path)]
+                    wanted[(plugin.kind, key)] = self.shipped[str(path)]
         return wanted
 
     def fail(self, job: Job, error: str) -> None:

@@ -1,19 +1,23 @@
-"""What one run is: :class:`RunSpec` (plug-in names, their parameters, the integration mode), its name,
-the mode it resolves to, and the plug-ins it builds.
+"""What one run is: :class:`RunSpec` (the tracker and the enhancer, each a
+:class:`~toolkit.core.plugin_spec.PluginSpec`, and the integration mode), its name, the mode it
+resolves to, and the plug-ins it builds.
 
 The enhancer reaches the tracker by one of three integration modes (``patch``: the tracker enhances
 its own crops; ``roi``: the runner enhances a square window of side k·√(w·h) around the previous box;
-``frame``: the whole frame).
+``frame``: the whole frame). A process builds each enhancer once and reuses it for every sequence
+(:func:`build_plugins`); trackers keep state across frames (OpenCV's MIL even across sequences), so
+each sequence builds its own.
 """
 
 from __future__ import annotations
 
-import json
-from dataclasses import dataclass, field
+import os
+from dataclasses import dataclass
 from typing import Optional
 
 from toolkit.core.errors import ToolkitError
-from toolkit.core.registry import FILE_PARAMETERS, create_enhancer, create_tracker
+from toolkit.core.plugin_spec import PluginSpec
+from toolkit.core.registry import FILE_PARAMETERS
 
 MODES = ("patch", "roi", "frame")
 #: plug-in parameters that name files or folders (the registry's list): recorded by content in
@@ -24,44 +28,82 @@ ROI_SCALE = 4.0  # window side = k·sqrt(w·h); k = 4 is close to the search are
 
 @dataclass(frozen=True)
 class RunSpec:
-    """What one run is: plug-in names, their parameters, and the integration mode."""
+    """What one run is: the tracker and the enhancer with their parameters, and the integration mode.
 
-    tracker: str
-    enhancer: str = "identity"
+    A plain name stands for the plug-in without parameters: ``RunSpec("csrt", "lime")``."""
+
+    tracker: PluginSpec
+    enhancer: PluginSpec = "identity"  # type: ignore[assignment]  # a name becomes its PluginSpec
     mode: Optional[str] = None  # None: patch if the tracker supports it, else roi
-    tracker_params: dict = field(default_factory=dict)
-    enhancer_params: dict = field(default_factory=dict)
     name: Optional[str] = None
     roi_scale: float = ROI_SCALE
     roi_feather: float = 0.0  # share of the window side over which the enhanced window fades into the frame
 
+    def __post_init__(self):
+        for kind in ("tracker", "enhancer"):
+            value = getattr(self, kind)
+            if not isinstance(value, PluginSpec):
+                object.__setattr__(self, kind, PluginSpec(kind, value))
+            elif value.kind != kind:
+                raise ValueError(f"RunSpec.{kind} is a {value.kind}: {value.name}")
+
     @property
     def run_name(self) -> str:
-        return self.name or f"{self.tracker}_{self.enhancer}"
+        return self.name or f"{self.tracker.name}_{self.enhancer.name}"
+
+    @property
+    def plugins(self) -> tuple[PluginSpec, PluginSpec]:
+        return self.tracker, self.enhancer
 
 
-def resolve_mode(spec: RunSpec, tracker) -> str:
+def resolve_mode(spec: RunSpec) -> str:
+    """The integration mode of ``spec`` (the tracker's class says whether it crops its own patches)."""
     if not spec.roi_scale > 0:
         raise ToolkitError(f"--roi-scale must be positive, got {spec.roi_scale:g}")
     if not 0 <= spec.roi_feather <= 0.5:
         raise ToolkitError(f"--roi-feather must lie in [0, 0.5], got {spec.roi_feather:g}")
     if spec.mode is None:
-        return "patch" if tracker.supports_patch else "roi"
+        return "patch" if spec.tracker.supports_patch else "roi"
     if spec.mode not in MODES:
         raise ToolkitError(f"unknown mode {spec.mode!r} (choose from {', '.join(MODES)})")
-    if spec.mode == "patch" and not tracker.supports_patch:
+    if spec.mode == "patch" and not spec.tracker.supports_patch:
         raise ToolkitError(
-            f"tracker {spec.tracker} does not crop its own patches, so --mode patch is impossible; use roi or frame"
+            f"tracker {spec.tracker.name} does not crop its own patches, so --mode patch is impossible; use roi or frame"
         )
     return spec.mode
 
 
+#: the enhancers this process built, by what they were built from; a few, so a grid's jobs (grouped by run)
+#: reuse theirs without a long run holding every network it ever built
+_BUILT_ENHANCERS: dict[tuple, object] = {}
+_KEPT_ENHANCERS = 4
+
+
 def build_plugins(spec: RunSpec):
-    tracker = create_tracker(spec.tracker, **spec.tracker_params)
-    enhancer = create_enhancer(spec.enhancer, **spec.enhancer_params)
-    return tracker, enhancer, resolve_mode(spec, tracker)
+    """A new tracker, the process's enhancer of ``spec`` (built on first use), and the mode."""
+    mode = resolve_mode(spec)
+    return spec.tracker.build(), built_enhancer(spec.enhancer), mode
 
 
-def enhancer_key(spec: RunSpec) -> str:
-    """The enhancer's parameters as one string: frame-mode runs share a pass when enhancer and key agree."""
-    return json.dumps(spec.enhancer_params, sort_keys=True, default=str)
+def built_enhancer(enhancer: PluginSpec):
+    """The enhancer ``enhancer`` stands for, built once per process: enhancers keep no state from one
+    image to the next, so every sequence may share one (a chain's stage times are read after each frame)."""
+    arguments = enhancer.arguments
+    key = (enhancer.name, enhancer.entry.factory, enhancer.key, _file_stamps(arguments))
+    if key not in _BUILT_ENHANCERS:
+        while len(_BUILT_ENHANCERS) >= _KEPT_ENHANCERS:
+            _BUILT_ENHANCERS.pop(next(iter(_BUILT_ENHANCERS)))
+        _BUILT_ENHANCERS[key] = enhancer.build()
+    return _BUILT_ENHANCERS[key]
+
+
+def _file_stamps(arguments: dict) -> tuple:
+    """Size and modification time of each file argument: weights rewritten at the same path are rebuilt."""
+    stamps = []
+    for parameter in FILE_PARAMS:
+        try:
+            info = os.stat(arguments[parameter])
+        except (KeyError, TypeError, OSError):
+            continue
+        stamps.append((parameter, info.st_size, info.st_mtime_ns))
+    return tuple(stamps)

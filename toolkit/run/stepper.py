@@ -20,7 +20,7 @@ from datasets.base import Sequence
 from toolkit.core.cores import threads_for_idle_cores
 from toolkit.core.errors import ToolkitError
 from toolkit.core.signals import safe_point, signals_held
-from toolkit.run.spec import ROI_SCALE, RunSpec, build_plugins, enhancer_key
+from toolkit.run.spec import ROI_SCALE, RunSpec, build_plugins
 from trackers.base import check_init_box
 
 
@@ -145,7 +145,8 @@ class StepResult:
 
 
 class GroupStepper:
-    """The per-frame body of a run: builds the plug-ins of ``specs`` and steps them one frame at a time.
+    """The per-frame body of a run: builds the trackers of ``specs`` (their enhancers are the process's,
+    :func:`~toolkit.run.spec.build_plugins`) and steps them one frame at a time.
 
     ``step(frame, 0)`` initialises every tracker on ``init_box``; later indices track. ``toolkit run``
     (through :func:`track_sequence_group`) and ``toolkit track`` both go through here, so a video and a
@@ -156,9 +157,10 @@ class GroupStepper:
         self.specs = list(specs)
         self.plugins = [build_plugins(spec) for spec in self.specs]
         self.modes = {mode for _, _, mode in self.plugins}
-        if len(self.specs) > 1 and (self.modes != {"frame"}
-                                    or len({(s.enhancer, enhancer_key(s)) for s in self.specs}) > 1):
+        if len(self.specs) > 1 and (self.modes != {"frame"} or len({s.enhancer for s in self.specs}) > 1):
             raise AssertionError("only frame-mode runs of one enhancer share a pass")
+        for _, enhancer, _ in self.plugins:
+            _take_stage_seconds(enhancer)  # a reused chain starts the sequence at zero
         self.init_box = None if init_box is None else tuple(float(v) for v in init_box)
         self.timed = [TimedEnhancer(enhancer) for _, enhancer, _ in self.plugins]
         for (tracker, _, mode), t in zip(self.plugins, self.timed):

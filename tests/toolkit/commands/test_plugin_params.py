@@ -20,8 +20,8 @@ def specs(*argv: str) -> list:
 def test_values_are_read_as_json_else_as_strings():
     (spec,) = specs("--tracker", "nanotrack", "--tracker-param", "preset=opencv", "--tracker-param", "threads=2",
                     "--enhancer", "lime", "--enhancer-param", "alpha=0.3", "--enhancer-param", "denoise=true")
-    assert spec.tracker_params == {"preset": "opencv", "threads": 2}
-    assert spec.enhancer_params == {"alpha": 0.3, "denoise": True}
+    assert spec.tracker.params == {"preset": "opencv", "threads": 2}
+    assert spec.enhancer.params == {"alpha": 0.3, "denoise": True}
 
 
 @pytest.mark.parametrize("argv, message", [

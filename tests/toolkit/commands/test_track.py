@@ -19,7 +19,7 @@ import pytest
 from tests.conftest import shared_path
 from toolkit.cli import main
 from toolkit.core.io import format_boxes, read_boxes
-from toolkit.run import RunSpec, run
+from toolkit.run import PluginSpec, RunSpec, run
 
 COMBOS = [("nanotrack", "identity", "patch"), ("nanotrack", "darklighter", "patch"),
           ("csrt", "identity", "frame"), ("csrt", "darklighter", "frame")]
@@ -159,7 +159,7 @@ def test_onnxruntime_backend_tracks_like_run_and_like_torch(night, tmp_path, cap
     assert "pipeline FPS" in capsys.readouterr().out
     ours = read_boxes(tmp_path / "ort" / "boxes.txt")
     dataset = create_dataset("uavdark135", root=night["root"]).select(["S0601"])
-    specs = [RunSpec("nanotrack", "darklighter", mode="patch", name=name, enhancer_params=params)
+    specs = [RunSpec("nanotrack", PluginSpec("enhancer", "darklighter", params), mode="patch", name=name)
              for name, params in (("ort", {"backend": "onnxruntime"}), ("torch", {}))]
     folders = run(dataset, specs, tmp_path / "run", progress=False)
     assert np.array_equal(ours, read_boxes(folders["ort"] / "S0601.txt"))

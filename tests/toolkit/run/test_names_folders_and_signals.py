@@ -35,7 +35,7 @@ from toolkit.cli import main
 from toolkit.core.errors import ToolkitError
 from toolkit.core.io import file_name, read_boxes
 from toolkit.core.registry import ENHANCERS, TRACKERS, create_dataset
-from toolkit.run import RunSpec, run
+from toolkit.run import PluginSpec, RunSpec, run
 
 
 @dataclasses.dataclass(frozen=True)
@@ -218,7 +218,7 @@ def check_resume_other_enhancer_weights(c: Ctx):
     weights.write_text("0.5")
     ENHANCERS.register("probe_file_gamma", _FileGamma)
     try:
-        spec = RunSpec("kcf", "probe_file_gamma", mode="frame", enhancer_params={"weights": str(weights)})
+        spec = RunSpec("kcf", PluginSpec("enhancer", "probe_file_gamma", {"weights": str(weights)}), mode="frame")
         first = run(c.small, [spec], c.tmp / "results", progress=False)
         weights.write_text("0.8")  # retrained in place: same path, other weights
         with pytest.raises(ToolkitError, match="another configuration .*enhancer weights differ.*--force"):

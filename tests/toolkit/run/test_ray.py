@@ -24,7 +24,7 @@ ray = require_module("ray", "ray")
 from toolkit.cli import main
 from toolkit.core.io import read_boxes
 from toolkit.core.registry import ENHANCERS, TRACKERS, create_dataset
-from toolkit.run import JobsFailed, RunSpec, run
+from toolkit.run import JobsFailed, PluginSpec, RunSpec, run
 from toolkit.run.ray import RayExecutor, ShippedFiles, init_ray, node_weights_dir
 from trackers.opencv import KCFTracker
 
@@ -170,7 +170,7 @@ def dying_trackers():
 
 def test_a_killed_worker_is_retried(ray_address, rendered, tmp_path, dying_trackers):
     marker = tmp_path / "died"
-    spec = RunSpec("test_dies_once", tracker_params={"marker": str(marker)}, name="kcf_identity")
+    spec = RunSpec(PluginSpec("tracker", "test_dies_once", {"marker": str(marker)}), name="kcf_identity")
     on_ray = run(rendered, [spec], tmp_path / "ray", progress=False, executor=RayExecutor(max_retries=2))
     assert marker.exists(), "a worker should have been killed"
     local = run(rendered, [RunSpec("kcf", "identity")], tmp_path / "local", progress=False)

@@ -38,6 +38,7 @@ from markupsafe import Markup
 from toolkit.core.errors import ToolkitError
 from toolkit.core.io import file_name, safe_component
 from toolkit.core.locks import ExclusiveLock
+from toolkit.core.plugin_spec import PluginSpec
 from toolkit.evaluation import per_sequence, schema
 from toolkit.evaluation.conventions import metric_definitions
 from toolkit.figures.plots import CURVES, largest_attributes
@@ -58,7 +59,7 @@ class ReportSource:
     report: dict
     results: Optional[Path]
     label: str = ""
-    #: per run, the enhancer (name, parameters) its run.json records, checked (:func:`_run_enhancer`)
+    #: per run, the enhancer its run.json records, validated (:func:`_run_enhancer`)
     enhancers: dict = field(default_factory=dict)
 
 
@@ -346,16 +347,14 @@ def _run_meta(results: Optional[Path], run: str) -> dict:
     return {}
 
 
-def _run_enhancer(source: ReportSource, run: str) -> Optional[tuple[str, dict]]:
-    """The enhancer (name, parameters) that ``run`` recorded in its run.json (else the report's name
-    for it), checked before anything is written: a registered enhancer, parameters its constructor
-    admits. None for the identity."""
-    from toolkit.core.params import check_parameters
-    from toolkit.core.registry import ENHANCERS, FILE_PARAMETERS
+def _run_enhancer(source: ReportSource, run: str) -> Optional[PluginSpec]:
+    """The enhancer that ``run`` recorded in its run.json (else the report's name for it), validated
+    before anything is written: a registered enhancer, parameters its constructor admits. None for the
+    identity."""
+    from toolkit.core.registry import ENHANCERS
 
     meta = _run_meta(source.results, run)
     name = meta.get("enhancer", source.report["runs"][run]["enhancer"])
-    params = meta.get("enhancer_params") or {}
     if name is None or name == "identity":
         return None
     where = source.results / run / "run.json" if meta else source.path
@@ -363,13 +362,10 @@ def _run_enhancer(source: ReportSource, run: str) -> Optional[tuple[str, dict]]:
         shown = repr(name) if len(repr(name)) <= 60 else repr(name)[:56] + "...'"
         raise ToolkitError(f"run {run}: enhancer {shown} is not a registered enhancer (`toolkit list enhancers`)",
                            where)
-    if not isinstance(params, dict):
-        raise ToolkitError(f"run {run}: enhancer_params is not an object", where)
     try:
-        check_parameters(f"enhancer {name}", ENHANCERS.get(name).factory, params, FILE_PARAMETERS)
+        return PluginSpec.from_record("enhancer", {**meta, "enhancer": name}).validated()
     except ToolkitError as exc:
         raise ToolkitError(f"run {run}: {exc.message}", where) from None
-    return name, params
 
 
 def build_report_pages(source: ReportSource, prefix: str, files: StagedSite, nav: list,
@@ -491,8 +487,7 @@ def _sequence_page(source: ReportSource, seq, dataset, prefix: str, files: Stage
     for run in report["runs"]:
         enhancer = source.enhancers.get(run)
         if enhancer is not None:
-            key = (enhancer[0], json.dumps(enhancer[1], sort_keys=True, default=str))
-            enhancers.setdefault(key, frames.EnhancedViews(*enhancer))
+            enhancers.setdefault(enhancer, frames.EnhancedViews(enhancer))
 
     def overlay(frame: int) -> dict:
         return {"gt": _box(seq.ground_truth[frame]),

@@ -16,6 +16,7 @@ import numpy as np
 
 from toolkit.core.cache import cache_dir
 from toolkit.core.errors import ToolkitError
+from toolkit.core.plugin_spec import PluginSpec
 from toolkit.evaluation import kernels
 from toolkit.evaluation.conventions import get_convention
 from toolkit.core.io import atomic_write_bytes, read_boxes
@@ -133,26 +134,23 @@ class EnhancedViews:
     exactly what the tracker saw; in ``patch`` and ``roi`` mode the tracker saw the same enhancer on
     its crops, and the whole frame shows what the enhancer makes of the scene around them."""
 
-    enhancer: str
-    params: dict
+    enhancer: PluginSpec
     _plugin: object = None
 
     def key(self, dataset_root: Path, sequence: str, frame: int, frame_path: Path) -> str:
         stat = frame_path.stat()
         text = json.dumps([ENHANCED_CACHE_VERSION, str(dataset_root), sequence, frame, str(frame_path), stat.st_size,
-                           stat.st_mtime_ns, self.enhancer, self.params, THUMB_SIDE, JPEG_QUALITY],
+                           stat.st_mtime_ns, self.enhancer.name, self.enhancer.params, THUMB_SIDE, JPEG_QUALITY],
                           sort_keys=True, default=str)
         return hashlib.sha256(text.encode()).hexdigest()[:32]
 
     def thumbnail(self, dataset_root: Path, sequence, frame: int) -> bytes:
         path = sequence.frame_paths[frame]
-        cached = cache_dir("report_site", "enhanced", self.enhancer) / f"{self.key(dataset_root, sequence.name, frame, path)}.jpg"
+        cached = cache_dir("report_site", "enhanced", self.enhancer.name) / f"{self.key(dataset_root, sequence.name, frame, path)}.jpg"
         if cached.is_file():
             return cached.read_bytes()
         if self._plugin is None:
-            from toolkit.core.registry import create_enhancer
-
-            self._plugin = create_enhancer(self.enhancer, **self.params)
+            self._plugin = self.enhancer.build()
         data, _ = thumbnail(self._plugin(sequence.load_frame(frame)))
         atomic_write_bytes(cached, data)
         return data
