@@ -45,7 +45,7 @@ class RunSpec:
             if not isinstance(value, PluginSpec):
                 object.__setattr__(self, kind, PluginSpec(kind, value))
             elif value.kind != kind:
-                raise ValueError(f"RunSpec.{kind} is a {value.kind}: {value.name}")
+                raise ValueError(f"RunSpec.{kind} must be a {kind}, not the {value.kind} {value.name}")
 
     @property
     def run_name(self) -> str:

@@ -27,7 +27,7 @@ def test_register_and_create_with_keywords():
     assert registry.names() == ["gamma"]
     assert registry.create("gamma", gamma=0.3).gamma == 0.3
     assert registry.get("gamma").description == "A gamma widget."
-    with pytest.raises(ToolkitError, match="does not accept"):
+    with pytest.raises(ToolkitError, match=r"widget gamma has no parameter 'gama' \(it takes: gamma\)"):
         registry.create("gamma", gama=0.3)
 
 

@@ -496,7 +496,8 @@ def _sequence_page(source: ReportSource, seq, dataset, prefix: str, files: Stage
     thumbs = []
     for frame in marked:
         views = [{"title": "night frame", "src": night(frame)}]
-        for (name, _), views_of in enhancers.items():
+        for enhancer, views_of in enhancers.items():
+            name = enhancer.name
             src = f"img/{file_name(seq.name)}/f{frame:06d}_{file_name(name)}.jpg"
             if prefix + src not in files:
                 files[prefix + src] = views_of.thumbnail(dataset.root, seq, frame)
