@@ -573,7 +573,8 @@ def _chain_factory(registry: Registry, stages: list[str], entries: list[Entry]) 
         return [(stage, {k: v for k, v in params.items() if k in taken}) for stage, taken in zip(stages, accepted)]
 
     def build(**params: Any) -> Any:
-        built = [registry.create(stage, **routed) for stage, routed in route(params)]
+        # each stage's share was checked with the chain's (check_arguments): built, not checked again
+        built = [registry.get(stage).factory(**registry.arguments(stage, **routed)) for stage, routed in route(params)]
         return _attribute(registry._chain_target)(built, stages)
 
     build.route = route  # type: ignore[attr-defined]  # check_arguments checks each stage's share

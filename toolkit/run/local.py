@@ -1,8 +1,8 @@
 """The local executor: a plan's jobs on this machine, in this process (``workers`` = 1) or in a pool
 of spawned worker processes, one sequence per process and one thread per worker.
 
-Each job builds its own tracker and enhancer from names and parameters, so results do not depend on
-``--workers``. A worker dies with the process that started it (even when that one is killed by
+Each job builds its own trackers; a process builds each enhancer once for all its jobs (enhancers keep
+no state from one image to the next), so results do not depend on ``--workers``. A worker dies with the process that started it (even when that one is killed by
 SIGKILL) and ignores Ctrl-C, which the parent handles by stopping the pool.
 """
 

@@ -32,6 +32,10 @@ def test_checked_once_with_one_signature_read_and_built_without_a_second_check(m
     assert (len(reads), checks) == (1, ["lime"])
     # a value given another parameter is a new value: checked again
     assert spec.with_params(strategy=1).build().strategy == 1 and checks == ["lime", "lime"]
+    checks.clear()
+    chain = PluginSpec("enhancer", "lime+nlmeans", {"gamma": 0.7, "h": 4}).validated()
+    assert [stage.gamma if i == 0 else stage.h for i, stage in enumerate(chain.build().stages)] == [0.7, 4]
+    assert checks == ["lime+nlmeans", "lime", "nlmeans"]  # each stage's share with the chain, once
 
 
 def test_a_tag_arrives_in_the_checked_arguments_and_clashes_stay_one_line():
