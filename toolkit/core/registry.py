@@ -49,7 +49,7 @@ from pathlib import Path
 from typing import Any, Callable, Iterator, Mapping, Optional
 
 from toolkit.core.errors import DuplicateNameError, ToolkitError, UnknownNameError, first_line
-from toolkit.core.params import check_parameters
+from toolkit.core.params import check_parameters, signature_of
 from toolkit.core.sources import Source, cached, fetch
 
 #: parameters that name files or folders: a tag's are checked to exist before the plug-in is built
@@ -478,18 +478,26 @@ class Registry:
 
     def check_arguments(self, name: str, **kwargs: Any) -> dict[str, Any]:
         """The keyword arguments ``create(name, **kwargs)`` would pass, each checked against the
-        factory's signature (:func:`toolkit.core.params.check_parameters`): a bad keyword or value is
-        a one-line error. Commands call it before they write anything; ``create`` calls it again."""
+        factory's signature, read once: a keyword it does not take is a one-line error naming those it
+        takes; a value it does not admit, one naming the parameter
+        (:func:`toolkit.core.params.check_parameters`). :class:`toolkit.core.plugin_spec.PluginSpec`
+        calls it once and builds what it returned; ``create`` calls it for callers that did not."""
         entry, tag = self.resolve(name)
         arguments = entry.arguments(tag, kwargs)
         factory = entry.factory
-        try:
-            inspect.signature(factory).bind(**arguments)
-        except TypeError as exc:
-            raise ToolkitError(f"{self.kind} {name!r} does not accept these parameters: {exc}") from None
-        except ValueError:  # builtins without a signature: let the call decide
-            pass
-        check_parameters(f"{self.kind} {name}", factory, arguments, FILE_PARAMETERS)
+        signature = signature_of(factory)  # read once, for the names and the values
+        if signature is not None:  # None: a builtin without a signature, the call decides
+            taken = signature.parameters
+            if not any(p.kind is inspect.Parameter.VAR_KEYWORD for p in taken.values()):
+                unknown = [key for key in kwargs if key not in taken]
+                if unknown:
+                    names = ", ".join(k for k in taken if k not in ("self", "device")) or "none"
+                    raise ToolkitError(f"{self.kind} {name} has no parameter {unknown[0]!r} (it takes: {names})")
+            try:
+                signature.bind(**arguments)
+            except TypeError as exc:
+                raise ToolkitError(f"{self.kind} {name!r} does not accept these parameters: {exc}") from None
+        check_parameters(f"{self.kind} {name}", factory, arguments, FILE_PARAMETERS, signature)
         for stage, routed in getattr(factory, "route", lambda _: [])(arguments):  # a chain: each stage's share
             self.check_arguments(stage, **routed)
         return arguments
@@ -566,7 +574,8 @@ def _chain_factory(registry: Registry, stages: list[str], entries: list[Entry]) 
         return [(stage, {k: v for k, v in params.items() if k in taken}) for stage, taken in zip(stages, accepted)]
 
     def build(**params: Any) -> Any:
-        built = [registry.create(stage, **routed) for stage, routed in route(params)]
+        # each stage's share was checked with the chain's (check_arguments): built, not checked again
+        built = [registry.get(stage).factory(**registry.arguments(stage, **routed)) for stage, routed in route(params)]
         return _attribute(registry._chain_target)(built, stages)
 
     build.route = route  # type: ignore[attr-defined]  # check_arguments checks each stage's share
