@@ -48,6 +48,9 @@ class Enhancer:
     #: peak memory of one call per pixel it computes at, in bytes, measured (peak resident set growth
     #: of a call at 1280×720 and 1920×1080 on a fresh process, docs/memory.md); 0: nothing measurable
     peak_bytes_per_pixel: int = 0
+    #: whether one built enhancer may serve every sequence of a run: no state carried from one call to
+    #: the next (the runner builds each enhancer once per process, and again per sequence where False)
+    reusable: bool = True
 
     def __init__(self, device: str = "cpu"):
         self.device = device

@@ -122,6 +122,9 @@ class SCT(Enhancer):
             raise ToolkitError("sct: seed draws the DropPaths of train_mode; it needs train_mode=True")
         self.channel_order = channel_order
         self.train_mode = bool(train_mode)
+        # train mode draws DropPaths from its generator, whose state moves with every call: each
+        # sequence starts from the seed, whichever process or order runs it
+        self.reusable = not self.train_mode
         self.model = SCTNet()
         self.flushed_weights = load_sct(self.model, self.weights)
         self.model.train(self.train_mode).to(device)

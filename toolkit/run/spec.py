@@ -86,14 +86,18 @@ def build_plugins(spec: RunSpec):
 
 
 def built_enhancer(enhancer: PluginSpec):
-    """The enhancer ``enhancer`` stands for, built once per process: enhancers keep no state from one
-    image to the next, so every sequence may share one (a chain's stage times are read after each frame)."""
+    """The enhancer ``enhancer`` stands for, built once per process: an enhancer keeps no state from one
+    image to the next, so every sequence may share one (a chain's stage times are read after each
+    frame); one that does (``reusable`` False: SCT's train mode) is built for each sequence."""
     arguments = enhancer.arguments
     key = (enhancer.name, enhancer.entry.factory, enhancer.key, _file_stamps(arguments))
     if key not in _BUILT_ENHANCERS:
+        built = enhancer.build()
+        if not getattr(built, "reusable", True):
+            return built
         while len(_BUILT_ENHANCERS) >= _KEPT_ENHANCERS:
             _BUILT_ENHANCERS.pop(next(iter(_BUILT_ENHANCERS)))
-        _BUILT_ENHANCERS[key] = enhancer.build()
+        _BUILT_ENHANCERS[key] = built
     return _BUILT_ENHANCERS[key]
 
 

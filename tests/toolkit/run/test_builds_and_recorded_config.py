@@ -1,5 +1,6 @@
-"""What a run builds and records: planning builds no plug-in, a process builds each enhancer once
-for all its sequences and each tracker once per sequence, and the recorded configuration of a fixed
+"""What a run builds and records: planning builds each enhancer (its weights load before anything is
+written) and no tracker, a process builds each enhancer once for all its sequences (one that carries
+state from call to call, once per sequence) and each tracker once per sequence, and the recorded configuration of a fixed
 run keeps the digest it had before the plug-ins became values (existing folders resume)."""
 
 from __future__ import annotations
@@ -8,11 +9,12 @@ import numpy as np
 import pytest
 
 from enhancers.base import Enhancer
+from toolkit.core.errors import ToolkitError
 from toolkit.core.registry import ENHANCERS, TRACKERS, create_dataset, register_enhancer, register_tracker
 from toolkit.run import PluginSpec, RunSpec, config_digest, plan_run, run, run_config
 from trackers.base import Tracker
 
-BUILT = {"enhancer": 0, "tracker": 0}
+BUILT = {"enhancer": 0, "tracker": 0, "stateful": 0}
 
 
 @pytest.fixture(scope="module")
@@ -29,6 +31,17 @@ def counted():
         def enhance(self, bgr):
             return (bgr * self.factor).astype(np.uint8)
 
+    @register_enhancer("test_built_stateful")
+    class Stateful(Enhancer):
+        reusable = False  # e.g. SCT's train mode: a generator whose state moves with every call
+
+        def __init__(self):
+            super().__init__()
+            BUILT["stateful"] += 1
+
+        def enhance(self, bgr):
+            return bgr
+
     @register_tracker("test_built_still")
     class Still(Tracker):
         def __init__(self):
@@ -43,16 +56,33 @@ def counted():
 
     yield create_dataset("rendered", sequences=3, frames=4)
     ENHANCERS.unregister("test_built_halver")
+    ENHANCERS.unregister("test_built_stateful")
     TRACKERS.unregister("test_built_still")
 
 
-def test_planning_builds_nothing_and_a_process_builds_each_enhancer_once(counted, tmp_path):
+def test_planning_builds_the_enhancer_once_for_the_process_and_no_tracker(counted, tmp_path):
     spec = RunSpec("test_built_still", PluginSpec("enhancer", "test_built_halver", {"factor": 0.25}), mode="frame")
     BUILT.update(enhancer=0, tracker=0)
     plan_run(counted, [spec], tmp_path / "planned", progress=False).close()
-    assert BUILT == {"enhancer": 0, "tracker": 0}
-    run(counted, [spec], tmp_path / "ran", progress=False)
-    assert BUILT == {"enhancer": 1, "tracker": len(counted)}  # trackers carry state: one per sequence
+    assert BUILT == {"enhancer": 1, "tracker": 0, "stateful": 0}
+    run(counted, [spec], tmp_path / "ran", progress=False)  # --workers 1: the planned enhancer steps
+    assert BUILT == {"enhancer": 1, "tracker": len(counted), "stateful": 0}  # trackers carry state
+
+
+def test_an_enhancer_that_carries_state_is_built_for_each_sequence(counted, tmp_path):
+    BUILT.update(stateful=0)
+    run(counted, [RunSpec("test_built_still", "test_built_stateful", mode="frame")], tmp_path, progress=False)
+    assert BUILT["stateful"] == 1 + len(counted)  # the plan's, then one per sequence
+
+
+def test_weights_that_do_not_load_are_refused_before_anything_is_written(tmp_path):
+    bad = tmp_path / "not_a_checkpoint.pth"
+    bad.write_bytes(b"not a checkpoint")
+    spec = RunSpec("kcf", PluginSpec("enhancer", "darklighter", {"weights": str(bad)}), mode="frame")
+    dataset = create_dataset("rendered", sequences=1, frames=3)
+    with pytest.raises(ToolkitError, match="not_a_checkpoint.pth"):
+        plan_run(dataset, [spec], tmp_path / "runs", progress=False)
+    assert not list((tmp_path / "runs").rglob("run.json"))
 
 
 class _Dataset:
