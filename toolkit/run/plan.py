@@ -19,7 +19,7 @@ from toolkit.core.io import safe_component
 from toolkit.run.config import run_config
 from toolkit.run.layout import (RunLock, claim_run_folder, is_finished, remove_stale_temporaries, run_dir,
                                 write_run_metadata)
-from toolkit.run.spec import RunSpec, built_enhancer, resolve_mode
+from toolkit.run.spec import RunSpec, built_enhancer, checked_tracker, resolve_mode
 
 
 @dataclass
@@ -97,9 +97,10 @@ def plan_run(dataset: Dataset, specs: list[RunSpec], results: Path, force: bool 
         found = {plugin.kind: plugin.validated().loaded_weights() for plugin in spec.plugins}
         modes[spec.run_name] = resolve_mode(spec)
         weights[spec.run_name] = {kind: path for kind, path in found.items() if path}
-        # and on weights that do not load: the enhancer is built here, once for this process (a run
-        # in this process, --workers 1, steps with it; each worker process builds its own)
+        # and on weights that do not load: both are built here, once (a run in this process, --workers
+        # 1, steps with the enhancer and tracks its first sequence with the tracker)
         built_enhancer(spec.enhancer)
+        checked_tracker(spec.tracker)
     locks, digests = [], {}
     try:
         for spec in specs:  # before rendering, so a refused folder is refused at once

@@ -6,7 +6,7 @@ The enhancer reaches the tracker by one of three integration modes (``patch``: t
 its own crops; ``roi``: the runner enhances a square window of side k·√(w·h) around the previous box;
 ``frame``: the whole frame). A process builds each enhancer once and reuses it for every sequence
 (:func:`build_plugins`); trackers keep state across frames (OpenCV's MIL even across sequences), so
-each sequence builds its own.
+each sequence builds its own, the first taking the one planning built to check it (:func:`checked_tracker`).
 """
 
 from __future__ import annotations
@@ -79,18 +79,40 @@ _BUILT_ENHANCERS: dict[tuple, object] = {}
 _KEPT_ENHANCERS = 4
 
 
+#: trackers planning built to check them, not used yet: the next sequence of the tracker in this
+#: process takes its one (a fresh tracker is a fresh tracker), so a --workers 1 run builds one per sequence
+_UNUSED_TRACKERS: dict[tuple, object] = {}
+
+
 def build_plugins(spec: RunSpec):
-    """A new tracker, the process's enhancer of ``spec`` (built on first use), and the mode."""
+    """A new tracker (planning's, if unused), the process's enhancer of ``spec`` (built on first use), and
+    the mode."""
     mode = resolve_mode(spec)
-    return spec.tracker.build(), built_enhancer(spec.enhancer), mode
+    tracker = _UNUSED_TRACKERS.pop(_built_key(spec.tracker), None)
+    return tracker if tracker is not None else spec.tracker.build(), built_enhancer(spec.enhancer), mode
+
+
+def checked_tracker(tracker: PluginSpec) -> None:
+    """Build ``tracker`` once while planning, so that weights which do not load are a one-line error
+    before anything is written; kept for the first sequence of this process (a few at most)."""
+    key = _built_key(tracker)
+    if key not in _UNUSED_TRACKERS:
+        built = tracker.build()
+        while len(_UNUSED_TRACKERS) >= _KEPT_ENHANCERS:
+            _UNUSED_TRACKERS.pop(next(iter(_UNUSED_TRACKERS)))
+        _UNUSED_TRACKERS[key] = built
+
+
+def _built_key(plugin: PluginSpec) -> tuple:
+    """What a built plug-in was built from: its factory, its parameters, its files' sizes and times."""
+    return plugin.name, plugin.entry.factory, plugin.key, _file_stamps(plugin.arguments)
 
 
 def built_enhancer(enhancer: PluginSpec):
     """The enhancer ``enhancer`` stands for, built once per process: an enhancer keeps no state from one
     image to the next, so every sequence may share one (a chain's stage times are read after each
     frame); one that does (``reusable`` False: SCT's train mode) is built for each sequence."""
-    arguments = enhancer.arguments
-    key = (enhancer.name, enhancer.entry.factory, enhancer.key, _file_stamps(arguments))
+    key = _built_key(enhancer)
     if key not in _BUILT_ENHANCERS:
         built = enhancer.build()
         if not getattr(built, "reusable", True):

@@ -1,6 +1,7 @@
-"""What a run builds and records: planning builds each enhancer (its weights load before anything is
-written) and no tracker, a process builds each enhancer once for all its sequences (one that carries
-state from call to call, once per sequence) and each tracker once per sequence, and the recorded configuration of a fixed
+"""What a run builds and records: planning builds each plug-in once (weights that do not load are
+refused before anything is written), a process builds each enhancer once for all its sequences (one
+that carries state from call to call, once per sequence) and each tracker once per sequence (the
+first is planning's), and the recorded configuration of a fixed
 run keeps the digest it had before the plug-ins became values (existing folders resume)."""
 
 from __future__ import annotations
@@ -60,13 +61,11 @@ def counted():
     TRACKERS.unregister("test_built_still")
 
 
-def test_planning_builds_the_enhancer_once_for_the_process_and_no_tracker(counted, tmp_path):
+def test_planning_builds_both_once_and_a_run_in_this_process_uses_them(counted, tmp_path):
     spec = RunSpec("test_built_still", PluginSpec("enhancer", "test_built_halver", {"factor": 0.25}), mode="frame")
     BUILT.update(enhancer=0, tracker=0)
-    plan_run(counted, [spec], tmp_path / "planned", progress=False).close()
-    assert BUILT == {"enhancer": 1, "tracker": 0, "stateful": 0}
-    run(counted, [spec], tmp_path / "ran", progress=False)  # --workers 1: the planned enhancer steps
-    assert BUILT == {"enhancer": 1, "tracker": len(counted), "stateful": 0}  # trackers carry state
+    run(counted, [spec], tmp_path / "ran", progress=False)  # --workers 1: planning's enhancer and first tracker
+    assert BUILT == {"enhancer": 1, "tracker": len(counted), "stateful": 0}  # trackers carry state: one each
 
 
 def test_an_enhancer_that_carries_state_is_built_for_each_sequence(counted, tmp_path):
