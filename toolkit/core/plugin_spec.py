@@ -122,11 +122,12 @@ class PluginSpec:
         """The plug-in, built from the validated arguments (not checked again)."""
         return self.entry.factory(**self.arguments)
 
-    def loaded_weights(self) -> Optional[str | list[str]]:
+    def loaded_weights(self, built: Any = None) -> Optional[str | list[str]]:
         """The weights file or folder the plug-in will load, if it exists here, read from its arguments
         (a tag's file, or one given); a chain's learned stages: their files in stage order (one: that
         file). A plug-in that takes ``weights`` but is given none finds its default itself (the torch
-        trackers, NanoTrack: ``$TOOLKIT_WEIGHTS``, the cache, ../shared): only then is it built to ask."""
+        trackers, NanoTrack: ``$TOOLKIT_WEIGHTS``, the cache, ../shared): only then is the plug-in asked,
+        ``built`` if given, else built for it."""
         route = getattr(self.entry.factory, "route", None)
         if route is not None:  # a chain: each stage's share of the parameters, each stage's tag
             found = [w for stage, routed in route(self.arguments)
@@ -134,7 +135,7 @@ class PluginSpec:
             return None if not found else found[0] if len(found) == 1 else found
         path = self.arguments.get("weights")
         if path is None and self.accepts("weights"):
-            path = getattr(self.build(), "weights", None)
+            path = getattr(self.build() if built is None else built, "weights", None)
         if isinstance(path, (list, tuple)):
             found = [str(p) for p in path if isinstance(p, (str, Path)) and Path(p).exists()]
             return found or None

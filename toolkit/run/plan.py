@@ -94,13 +94,13 @@ def plan_run(dataset: Dataset, specs: list[RunSpec], results: Path, force: bool 
     targets = {spec.run_name: run_dir(results, dataset, spec) for spec in specs}
     modes, weights = {}, {}
     for spec in specs:  # fail fast, before any work, on unknown names, bad parameters or an impossible mode
-        found = {plugin.kind: plugin.validated().loaded_weights() for plugin in spec.plugins}
         modes[spec.run_name] = resolve_mode(spec)
-        weights[spec.run_name] = {kind: path for kind, path in found.items() if path}
         # and on weights that do not load: both are built here, once (a run in this process, --workers
         # 1, steps with the enhancer and tracks its first sequence with the tracker)
-        built_enhancer(spec.enhancer)
-        checked_tracker(spec.tracker)
+        built = {"tracker": checked_tracker(spec.tracker.validated()),
+                 "enhancer": built_enhancer(spec.enhancer.validated())}
+        found = {plugin.kind: plugin.loaded_weights(built[plugin.kind]) for plugin in spec.plugins}
+        weights[spec.run_name] = {kind: path for kind, path in found.items() if path}
     locks, digests = [], {}
     try:
         for spec in specs:  # before rendering, so a refused folder is refused at once

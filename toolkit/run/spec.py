@@ -92,8 +92,8 @@ def build_plugins(spec: RunSpec):
     return tracker if tracker is not None else spec.tracker.build(), built_enhancer(spec.enhancer), mode
 
 
-def checked_tracker(tracker: PluginSpec) -> None:
-    """Build ``tracker`` once while planning, so that weights which do not load are a one-line error
+def checked_tracker(tracker: PluginSpec):
+    """``tracker`` built once while planning, so that weights which do not load are a one-line error
     before anything is written; kept for the first sequence of this process (a few at most)."""
     key = _built_key(tracker)
     if key not in _UNUSED_TRACKERS:
@@ -101,6 +101,7 @@ def checked_tracker(tracker: PluginSpec) -> None:
         while len(_UNUSED_TRACKERS) >= _KEPT_ENHANCERS:
             _UNUSED_TRACKERS.pop(next(iter(_UNUSED_TRACKERS)))
         _UNUSED_TRACKERS[key] = built
+    return _UNUSED_TRACKERS[key]
 
 
 def _built_key(plugin: PluginSpec) -> tuple:
