@@ -7,7 +7,6 @@ from __future__ import annotations
 
 import argparse
 import importlib
-import io
 import os
 import signal
 import sys
@@ -70,7 +69,7 @@ def _silence_stdout() -> None:
     try:
         devnull = os.open(os.devnull, os.O_WRONLY)
         os.dup2(devnull, sys.stdout.fileno())
-    except (OSError, ValueError, AttributeError, io.UnsupportedOperation):  # a stdout without a descriptor
+    except (OSError, ValueError, AttributeError):  # a stdout without a descriptor (io.UnsupportedOperation is both)
         pass
 
 

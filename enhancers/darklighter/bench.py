@@ -9,8 +9,6 @@ from __future__ import annotations
 
 import os
 
-import numpy as np
-
 from enhancers.bench_helpers import BENCH_SIZES, dark_images, max_map_diff, print_shared_cores
 from toolkit.core.timing import best_ms, matmul_gflops, thread_count
 

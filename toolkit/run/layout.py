@@ -11,7 +11,6 @@ under the results folder.
 from __future__ import annotations
 
 import json
-import os
 import platform
 import re
 from pathlib import Path

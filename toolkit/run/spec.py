@@ -76,7 +76,7 @@ def resolve_mode(spec: RunSpec) -> str:
 #: the enhancers this process built, by what they were built from; a few, so a grid's jobs (grouped by run)
 #: reuse theirs without a long run holding every network it ever built
 _BUILT_ENHANCERS: dict[tuple, object] = {}
-_KEPT_ENHANCERS = 4
+_KEPT_BUILT = 4  # enhancers and unused trackers each
 
 
 #: trackers planning built to check them, not used yet: the next sequence of the tracker in this
@@ -98,7 +98,7 @@ def checked_tracker(tracker: PluginSpec):
     key = _built_key(tracker)
     if key not in _UNUSED_TRACKERS:
         built = tracker.build()
-        while len(_UNUSED_TRACKERS) >= _KEPT_ENHANCERS:
+        while len(_UNUSED_TRACKERS) >= _KEPT_BUILT:
             _UNUSED_TRACKERS.pop(next(iter(_UNUSED_TRACKERS)))
         _UNUSED_TRACKERS[key] = built
     return _UNUSED_TRACKERS[key]
@@ -118,7 +118,7 @@ def built_enhancer(enhancer: PluginSpec):
         built = enhancer.build()
         if not getattr(built, "reusable", True):
             return built
-        while len(_BUILT_ENHANCERS) >= _KEPT_ENHANCERS:
+        while len(_BUILT_ENHANCERS) >= _KEPT_BUILT:
             _BUILT_ENHANCERS.pop(next(iter(_BUILT_ENHANCERS)))
         _BUILT_ENHANCERS[key] = built
     return _BUILT_ENHANCERS[key]

@@ -18,7 +18,7 @@ from tests.conftest import REPO, shared_path
 from tests.toolkit.helpers import tiny_root
 from toolkit.cli import main
 from toolkit.core.errors import DuplicateNameError, ToolkitError, UnknownNameError
-from toolkit.core.registry import (DATASETS, ENHANCERS, TRACKERS, Entry, Registry, Tag, create_enhancer,
+from toolkit.core.registry import (DATASETS, ENHANCERS, TRACKERS, Registry, Tag, create_enhancer,
                                    create_tracker)
 
 OURS = {name: REPO / "enhancers" / name / "weights" / f"{name}_synthdark_s350.pth" for name in ("darklighter", "zerodce")}

@@ -25,7 +25,6 @@ with many attributes gets curves for the ``attribute_plots`` attributes with the
 
 from __future__ import annotations
 
-import json
 import math
 import time
 from dataclasses import dataclass, field
