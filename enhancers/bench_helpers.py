@@ -41,7 +41,8 @@ def print_placement_bench(name: str, flops_per_pixel: float, threads: tuple[int,
                           limit: float = 1e-5) -> bool:
     """The bench lines of an enhancer in the tracking placement (:mod:`enhancers.placement`): its
     faithful module (the authors' structure) against its fast path, uint8 crop in and out, at 287²
-    and per 960×540 frame on each of ``threads`` (torch and numba), best of ``repeat``, with each
+    and per 960×540 frame on each of ``threads`` (torch and numba), best of ``repeat`` rounds
+    interleaved with the matmul that measures the peak, with each
     one's share of the fp32 matmul peak counted on ``flops_per_pixel`` (the faithful network's).
     False when the two float outputs differ by more than ``limit`` (the golden tolerance)."""
     import os
@@ -50,7 +51,7 @@ def print_placement_bench(name: str, flops_per_pixel: float, threads: tuple[int,
     import torch
 
     from toolkit.core.registry import create_enhancer
-    from toolkit.core.timing import best_ms, matmul_gflops, thread_count
+    from toolkit.core.timing import interleaved_best_ms, matmul_call, thread_count
 
     try:
         fast, plain = create_enhancer(name), create_enhancer(name, fast=False)
@@ -67,15 +68,17 @@ def print_placement_bench(name: str, flops_per_pixel: float, threads: tuple[int,
     for n in threads:
         torch.set_num_threads(n)
         numba.set_num_threads(min(n, numba.config.NUMBA_NUM_THREADS))
-        peak = matmul_gflops()
-        print(f"  {thread_count(n)}: fp32 matmul peak (torch.mm 2048²) {peak:.0f} GFLOP/s; "
-              f"load average {os.getloadavg()[0]:.2f}")
+        matmul, matmul_flop = matmul_call()
+        print(f"  {thread_count(n)}: load average {os.getloadavg()[0]:.2f}; each size timed in rounds of "
+              f"faithful, fast and one torch.mm 2048² (the peak of those same moments)")
         for (h, w), image in images.items():
-            t_plain = best_ms(lambda: plain(image), repeat)
-            t_fast = best_ms(lambda: fast(image), repeat)
-            share = [h * w * flops_per_pixel / (t / 1000) / 1e9 / peak * 100 for t in (t_plain, t_fast)]
-            print(f"    {f'{w}×{h}':<8} faithful {t_plain:7.1f} ms   fast {t_fast:7.1f} ms   {t_plain / t_fast:5.2f}x   "
-                  f"of peak: faithful {share[0]:5.1f} %, fast {share[1]:5.1f} %")
+            ms = interleaved_best_ms({"peak": matmul, "plain": lambda: plain(image), "fast": lambda: fast(image)},
+                                     repeat)
+            peak = matmul_flop / ms["peak"] / 1e6
+            share = [h * w * flops_per_pixel / (ms[k] / 1000) / 1e9 / peak * 100 for k in ("plain", "fast")]
+            print(f"    {f'{w}×{h}':<8} faithful {ms['plain']:7.1f} ms   fast {ms['fast']:7.1f} ms   "
+                  f"{ms['plain'] / ms['fast']:5.2f}x   peak {peak:4.0f} GFLOP/s, "
+                  f"of it: faithful {share[0]:5.1f} %, fast {share[1]:5.1f} %")
     torch.set_num_threads(saved_threads)
     numba.set_num_threads(saved_numba)
     print(f"  max |fast − faithful| of the float output at 287² and 960×540: {worst:.1e} (limit {limit:.0e})")

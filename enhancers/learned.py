@@ -17,6 +17,8 @@ import numba
 import numpy as np
 import torch
 import torch.nn.functional as F
+from numba import types
+from numba.extending import intrinsic
 from torch import nn
 
 from enhancers.base import MAP_SIZE_RANGE, TRACKING_MAP_SIZE, Enhancer, require_weights
@@ -39,6 +41,23 @@ def to_network_input(bgr: np.ndarray) -> torch.Tensor:
     out = np.empty((3, *bgr.shape[:2]), np.float32)
     _rgb_planes(bgr, out)
     return torch.from_numpy(out)[None]
+
+
+@intrinsic
+def fused_multiply_add(typingctx, a, b, c):
+    """``a·b + c`` on float32 rounded once (llvm.fma), as torch's CPU kernels, compiled with the
+    multiply-adds contracted, compute it; numba without fastmath never contracts on its own."""
+    if not all(t == types.float32 for t in (a, b, c)):
+        return None
+    return types.float32(types.float32, types.float32, types.float32), \
+        lambda context, builder, signature, args: builder.fma(*args)
+
+
+@numba.njit(inline="always")
+def torch_lerp(w0, p, w1, q):
+    """One axis of torch's CPU bilinear interpolation, bit for bit: ``fma(w0, p, w1·q)`` (its
+    upsample kernel interpolates the columns within each of the two rows, then the two rows)."""
+    return fused_multiply_add(w0, p, w1 * q)
 
 
 def bilinear_taps(in_size: int, out_size: int) -> tuple[np.ndarray, ...]:

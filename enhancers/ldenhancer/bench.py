@@ -11,7 +11,7 @@ from __future__ import annotations
 import os
 
 from enhancers.bench_helpers import dark_images
-from toolkit.core.timing import best_ms, matmul_gflops, thread_count
+from toolkit.core.timing import interleaved_best_ms, matmul_call, thread_count
 
 #: fast and faithful outputs (before the clamp) may differ by this much at most: the golden tolerance
 OUTPUT_LIMIT = 1e-5
@@ -19,8 +19,9 @@ SIZES = ((287, 287), (540, 960))
 
 
 def print_bench(threads: tuple[int, ...], repeat: int) -> bool:
-    """Print ms per image, faithful vs fast, best of ``repeat`` (the faithful 960×540 once after its
-    warm-up: seconds per frame), at each of ``threads``. False if the outputs differ by more than 1e-5."""
+    """Print ms per image, faithful vs fast, best of ``repeat`` rounds interleaved with the matmul
+    that measures the peak (the faithful 960×540, a second a frame, in the first two), at each of
+    ``threads``. False if the outputs differ by more than 1e-5."""
     import torch
 
     from toolkit.core.registry import create_enhancer
@@ -47,14 +48,17 @@ def print_bench(threads: tuple[int, ...], repeat: int) -> bool:
     saved_threads = torch.get_num_threads()
     for n in threads:
         torch.set_num_threads(n)
-        peak = matmul_gflops()
-        print(f"  {thread_count(n)}: fp32 matmul peak {peak:.0f} GFLOP/s; load average {os.getloadavg()[0]:.2f}")
+        matmul, matmul_flop = matmul_call()
+        print(f"  {thread_count(n)}: load average {os.getloadavg()[0]:.2f}; each size timed in rounds of "
+              f"faithful, fast and one torch.mm 2048² (the peak of those same moments)")
         for (h, w), image in images.items():
-            t_plain = best_ms(lambda: plain(image), repeat if h < 500 else 1)
-            t_fast = best_ms(lambda: fast(image), repeat)
+            ms = interleaved_best_ms({"peak": matmul, "plain": lambda: plain(image), "fast": lambda: fast(image)},
+                                     repeat, rounds={"plain": repeat if h < 500 else 2})  # ~1 s a faithful frame
+            peak = matmul_flop / ms["peak"] / 1e6
             gflop = 2 * macs(padded_side(h), padded_side(w)) / 1e9
-            share = [gflop / (t / 1000) / peak * 100 for t in (t_plain, t_fast)]
-            print(f"    {w}×{h}  faithful {t_plain:7.1f} ms   fast {t_fast:7.1f} ms   {t_plain / t_fast:4.2f}x   "
-                  f"of peak: faithful {share[0]:3.0f} %, fast {share[1]:3.0f} %   ({gflop / 2:.2f} GMAC)")
+            share = [gflop / (ms[k] / 1000) / peak * 100 for k in ("plain", "fast")]
+            print(f"    {w}×{h}  faithful {ms['plain']:7.1f} ms   fast {ms['fast']:7.1f} ms   "
+                  f"{ms['plain'] / ms['fast']:4.2f}x   peak {peak:4.0f} GFLOP/s, "
+                  f"of it: faithful {share[0]:3.0f} %, fast {share[1]:3.0f} %   ({gflop / 2:.2f} GMAC)")
     torch.set_num_threads(saved_threads)
     return worst <= OUTPUT_LIMIT

@@ -15,7 +15,7 @@ import numpy as np
 
 from enhancers.bench_helpers import dark_images, standin_weights
 from toolkit.core.paths import SHARED_REFERENCE
-from toolkit.core.timing import best_ms, matmul_gflops, thread_count
+from toolkit.core.timing import interleaved_best_ms, matmul_call, thread_count
 from toolkit.core.registry import ENHANCERS
 
 #: the golden tolerance of the float output; the uint8 images may differ by one grey level
@@ -35,8 +35,8 @@ def benched_weights() -> Optional[str]:
 
 
 def print_bench(threads: tuple[int, ...], repeat: int) -> bool:
-    """Print plain vs fast per size and thread count (best of ``repeat``) with their shares of the
-    matmul peak; False if their float outputs differ by more than 1e-5 or their images by more than
+    """Print plain vs fast per size and thread count (best of ``repeat`` rounds, interleaved with the
+    matmul that measures the peak) with their shares of it; False if their float outputs differ by more than 1e-5 or their images by more than
     one grey level; True when skipped (no weights, no oneDNN)."""
     import numba
     import torch
@@ -59,18 +59,21 @@ def print_bench(threads: tuple[int, ...], repeat: int) -> bool:
     for n in threads:
         torch.set_num_threads(n)
         numba.set_num_threads(min(n, numba.config.NUMBA_NUM_THREADS))  # the fused curve's threads
-        peak = matmul_gflops()
-        print(f"  {thread_count(n)}: fp32 matmul peak {peak:.0f} GFLOP/s; load average {os.getloadavg()[0]:.2f}")
+        matmul, matmul_flop = matmul_call()
+        print(f"  {thread_count(n)}: load average {os.getloadavg()[0]:.2f}; each size timed in rounds of "
+              f"faithful, fast and one torch.mm 2048² (the peak of those same moments)")
         for hw in SIZES:
             image = images[hw]
-            t_plain = best_ms(lambda: plain(image), repeat)
-            t_fast = best_ms(lambda: fast(image), repeat)
+            ms = interleaved_best_ms({"peak": matmul, "plain": lambda: plain(image), "fast": lambda: fast(image)},
+                                     repeat)
+            peak = matmul_flop / ms["peak"] / 1e6
             x = torch.from_numpy(image).permute(2, 0, 1)[None].float().div(255.)
             worst = max(worst, float((plain.network_output(x) - fast.network_output(x)).abs().max()))
             worst_levels = max(worst_levels, int(np.abs(plain(image).astype(int) - fast(image)).max()))
-            share = [2 * MACS / 1e9 / (t / 1000) / peak * 100 for t in (t_plain, t_fast)]
-            print(f"    {hw[1]}×{hw[0]}  plain {t_plain:7.1f} ms   fast {t_fast:7.1f} ms   {t_plain / t_fast:4.2f}x   "
-                  f"of peak: plain {share[0]:4.0f} %, fast {share[1]:4.0f} %")
+            share = [2 * MACS / 1e9 / (ms[k] / 1000) / peak * 100 for k in ("plain", "fast")]
+            print(f"    {hw[1]}×{hw[0]}  plain {ms['plain']:7.1f} ms   fast {ms['fast']:7.1f} ms   "
+                  f"{ms['plain'] / ms['fast']:4.2f}x   peak {peak:4.0f} GFLOP/s, "
+                  f"of it: plain {share[0]:4.0f} %, fast {share[1]:4.0f} %")
     torch.set_num_threads(saved[0])
     numba.set_num_threads(saved[1])
     print(f"  max |fast − plain| {worst:.1e} (limit 1e-5), images within {worst_levels} grey level(s) (limit 1)")

@@ -34,7 +34,7 @@ import numpy as np
 import torch
 
 from enhancers.base import Enhancer, require_weights
-from enhancers.learned import apply_upsampled_maps
+from enhancers.learned import bilinear_taps, torch_lerp
 from enhancers.sct.fast import FastSCT, onednn_available
 from enhancers.sct.model import CORE, CURVE_STEPS, MACS, PAD, SCTNet, curve, maps_out, relative_position_index
 from toolkit.core.errors import ToolkitError
@@ -63,46 +63,38 @@ def load_sct(model: SCTNet, path) -> int:
     return flushed
 
 
-@numba.njit(cache=True, nogil=True)
-def _steps(v, r, n):
-    # 8 × (x ← x + n; x ← x + r·(x² − x)) on a row of one channel, in place (x·x is torch.pow(x, 2))
-    for j in range(v.shape[0]):
-        x = v[j]
-        for _ in range(CURVE_STEPS):
-            x = x + n[j]
-            x = x + r[j] * (x * x - x)
-        v[j] = x
-
-
 @numba.njit(cache=True, parallel=True, nogil=True)
 def _upsampled_steps(bgr, maps, rows, cols, out, quantize):
-    # The h×w×6 maps [r_b, r_g, r_r, n_b, n_g, n_r] resized bilinearly to the frame as torch's (rows
-    # first; taps from bilinear_taps), the 8 steps per BGR channel, clamped, ×255 rounded when
-    # quantize. Row by row, each stage a loop over contiguous float32 rows: the steps are a serial
-    # chain per value, so one pixel at a time (a loop over the six maps and three channels inside
-    # the pixel loop) waits on it, where the row's pixels run vectorised side by side (≈ 3× at 960×540).
+    # The 6×h×w maps [r_b, r_g, r_r, n_b, n_g, n_r] resized bilinearly to the frame as torch's, the 8
+    # steps x ← x + n; x ← x + r·(x² − x) on each value (x·x is torch.pow(x, 2)), clamped, ×255 rounded
+    # when quantize. Each small row is resized along the columns once (the index gathers: h rows, not
+    # H), laid out as the frame's interleaved B, G, R, so that each frame row is one contiguous,
+    # vectorised sweep over its 3·W values: blend two wide rows, then the serial 8-step chain with the
+    # row's values side by side (one pixel at a time, the chain's latency is not hidden).
     r0, r1, rw0, rw1 = rows
     c0, c1, cw0, cw1 = cols
-    width, k = bgr.shape[1], maps.shape[2]
-    for i in numba.prange(bgr.shape[0]):
-        row = np.empty((maps.shape[1], k), np.float32)
-        for q in range(maps.shape[1]):
-            for m in range(k):
-                row[q, m] = rw0[i] * maps[r0[i], q, m] + rw1[i] * maps[r1[i], q, m]
-        pixel = np.empty((k, width), np.float32)
-        for m in range(k):
+    height, width = bgr.shape[0], bgr.shape[1]
+    span = 3 * width
+    wide = np.empty((2, maps.shape[1], span), np.float32)  # [r, n] × small row × interleaved BGR
+    for q in numba.prange(maps.shape[1]):
+        for m in range(6):
+            src, dst, c = maps[m, q], wide[m // 3, q], m % 3
             for j in range(width):
-                pixel[m, j] = cw0[j] * row[c0[j], m] + cw1[j] * row[c1[j], m]
-        values = np.empty((3, width), np.float32)
-        for j in range(width):
-            for c in range(3):
-                values[c, j] = np.float32(bgr[i, j, c]) / np.float32(255)  # torch.div(img, 255.)
-        for c in range(3):
-            _steps(values[c], pixel[c], pixel[3 + c])
-        for j in range(width):
-            for c in range(3):
-                v = min(max(values[c, j], np.float32(0)), np.float32(1))
-                out[i, j, c] = np.rint(v * np.float32(255)) if quantize else v
+                dst[3 * j + c] = torch_lerp(cw0[j], src[c0[j]], cw1[j], src[c1[j]])
+    pixels, enhanced = bgr.reshape(height, span), out.reshape(height, span)
+    for i in numba.prange(height):
+        a, b = rw0[i], rw1[i]
+        r_top, r_bottom, n_top, n_bottom = wide[0, r0[i]], wide[0, r1[i]], wide[1, r0[i]], wide[1, r1[i]]
+        src, dst = pixels[i], enhanced[i]
+        for t in range(span):
+            r = torch_lerp(a, r_top[t], b, r_bottom[t])
+            n = torch_lerp(a, n_top[t], b, n_bottom[t])
+            x = np.float32(src[t]) / np.float32(255)
+            for _ in range(CURVE_STEPS):
+                x = x + n
+                x = x + r * (x * x - x)
+            x = min(max(x, np.float32(0)), np.float32(1))
+            dst[t] = np.rint(x * np.float32(255)) if quantize else x
 
 
 class SCT(Enhancer):
@@ -157,21 +149,34 @@ class SCT(Enhancer):
             return curve(x, maps_out(self.conv10_maps(x), tuple(x.shape[2:])))
 
     def enhance(self, bgr: np.ndarray) -> np.ndarray:
-        # the crop / 255 in float32, as the authors' torch.div(img, 255.); rounded as rint(clamp·255)
-        pixels = torch.from_numpy(np.ascontiguousarray(bgr)).permute(2, 0, 1)[None].to(self.device)
-        x = pixels.float().div(255.)
-        if self.channel_order == "rgb":
-            x = x.flip(1)
         if self.fast is not None:
-            maps = self.conv10_maps(x)[:, :, PAD:PAD + CORE, PAD:PAD + CORE]
-            if self.channel_order == "rgb":  # the maps of the network's R, G, B inputs, to B, G, R
-                maps = maps[:, [2, 1, 0, 5, 4, 3]]
-            # resize back and the 8 steps fused per pixel (numba), clamped and rounded
-            return apply_upsampled_maps(_upsampled_steps, np.ascontiguousarray(bgr), (maps,), np.empty_like(bgr))
-        out = self.network_output(x).clamp(0, 1).mul(255.)
+            return self.enhance_frame(bgr, np.empty_like(bgr))
+        out = self.network_output(self._network_input(bgr)).clamp(0, 1).mul(255.)
         if self.channel_order == "rgb":
             out = out.flip(1)
         return np.ascontiguousarray(torch.round(out)[0].permute(1, 2, 0).to("cpu", torch.uint8).numpy())
+
+    def _network_input(self, bgr: np.ndarray) -> torch.Tensor:
+        # the crop / 255 in float32, as the authors' torch.div(img, 255.), in the fed channel order
+        pixels = torch.from_numpy(np.ascontiguousarray(bgr)).permute(2, 0, 1)[None].to(self.device)
+        x = pixels.float().div_(255.)
+        return x.flip(1) if self.channel_order == "rgb" else x
+
+    def enhance_frame(self, bgr: np.ndarray, out: np.ndarray) -> np.ndarray:
+        """The fast path on uint8 H×W×3 BGR ``bgr`` into ``out`` (its shape; uint8: rounded as
+        rint(clamp·255), float32: clamped to [0, 1]): the fast network's maps resized back to the
+        frame and the 8 curve steps in one numba pass, bit for bit torch's ``maps_out`` + ``curve``."""
+        if self.fast is None:
+            raise ToolkitError("sct: enhance_frame is the fast path (CPU, eval mode, oneDNN)")
+        if out.shape != bgr.shape or out.dtype not in (np.uint8, np.float32) or not out.flags.c_contiguous:
+            raise ToolkitError(f"sct: out must be a contiguous uint8 or float32 array of the frame's shape {bgr.shape}")
+        height, width = bgr.shape[:2]
+        maps = self.conv10_maps(self._network_input(bgr))[0, :, PAD:PAD + CORE, PAD:PAD + CORE]
+        if self.channel_order == "rgb":  # the maps of the network's R, G, B inputs, to B, G, R
+            maps = maps[[2, 1, 0, 5, 4, 3]]
+        _upsampled_steps(np.ascontiguousarray(bgr), np.ascontiguousarray(maps.numpy()), bilinear_taps(CORE, height),
+                         bilinear_taps(CORE, width), out, out.dtype == np.uint8)
+        return out
 
     def enhance_tensor(self, rgb: torch.Tensor) -> torch.Tensor:
         """N×3×H×W float RGB in [0, 1] → the same, clamped; fed to the network in ``channel_order``.

@@ -93,6 +93,10 @@ def test_faithful_and_fast_paths_reproduce_the_golden(golden, plain, fast, i):
         assert out.shape == golden[f"output_{i}"].shape
         assert np.abs(out.astype(int) - golden[f"output_{i}"]).max() <= 1
         assert (out != golden[f"output_{i}"]).mean() < 1e-3
+    # the frame path before rounding: the fused resize + 8 steps compute torch's maps_out + curve
+    frame = fast.enhance_frame(golden[f"input_{i}"], np.empty(golden[f"input_{i}"].shape, np.float32))
+    assert np.abs(frame - np.clip(golden[f"output_float_{i}"], 0, 1)).max() <= TOLERANCE
+    assert np.abs(frame - np.clip(_float(fast.network_output(_x(golden, i))), 0, 1)).max() <= 1e-6
     # the patch path: RGB in [0, 1], fed to the network as BGR, clamped
     rgb = torch.from_numpy(np.ascontiguousarray(golden[f"input_{i}"][:, :, ::-1])).permute(2, 0, 1)[None] / 255.
     out = _float(fast.enhance_tensor(rgb))[:, :, ::-1]

@@ -10,7 +10,7 @@ from __future__ import annotations
 import time
 from contextlib import contextmanager
 from statistics import median
-from typing import Callable, Iterator
+from typing import Callable, Iterator, Optional
 
 
 def best_seconds(fn: Callable[[], object], repeat: int, warm_up: bool = True) -> float:
@@ -30,6 +30,35 @@ def best_seconds(fn: Callable[[], object], repeat: int, warm_up: bool = True) ->
 def best_ms(fn: Callable[[], object], repeat: int) -> float:
     """:func:`best_seconds` in milliseconds, after a warm-up call."""
     return best_seconds(fn, repeat) * 1000
+
+
+def interleaved_best_ms(calls: dict[str, Callable[[], object]], repeat: int,
+                        rounds: Optional[dict[str, int]] = None) -> dict[str, float]:
+    """Milliseconds of the fastest call of each of ``calls``, called in turn, one call of each per
+    round for ``repeat`` rounds after one untimed call of each: all of them see the same moments of a
+    shared machine, so their ratios do not drift with it the way figures taken minutes apart do
+    (on this project's VM the matmul peak moved 54–83 GFLOP/s within two minutes). ``rounds`` gives
+    a slow call fewer rounds (it takes part in the first ones)."""
+    for fn in calls.values():
+        fn()
+    best = dict.fromkeys(calls, float("inf"))
+    for r in range(repeat):
+        for name, fn in calls.items():
+            if rounds is not None and r >= rounds.get(name, repeat):
+                continue
+            start = time.perf_counter()
+            fn()
+            best[name] = min(best[name], time.perf_counter() - start)
+    return {name: seconds * 1000 for name, seconds in best.items()}
+
+
+def matmul_call(size: int = 2048) -> tuple[Callable[[], object], float]:
+    """One ``torch.mm`` of two ``size``² fp32 matrices and its FLOP: the peak's measuring call, for
+    timing beside others (:func:`interleaved_best_ms`); GFLOP/s = flop / seconds / 1e9."""
+    import torch
+
+    a, b = torch.randn(size, size), torch.randn(size, size)
+    return (lambda: torch.mm(a, b)), 2.0 * size ** 3
 
 
 def matmul_gflops(size: int = 2048, repeat: int = 5) -> float:
