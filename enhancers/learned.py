@@ -76,27 +76,42 @@ def bilinear_taps(in_size: int, out_size: int) -> tuple[np.ndarray, ...]:
 
 @numba.njit(inline="always")
 def upsample_and_iterate(steps, bgr, maps, rows, cols, out, quantize):
-    """The body of a model's upsampling kernel, inlined into it: h×w×K low-resolution ``maps``
-    blended per pixel as torch's bilinear (rows first, ``rows``/``cols`` from :func:`bilinear_taps`),
-    then ``steps(v, pixel_maps, bgr_channel)`` on each channel, clamped; ``quantize``: ×255, rounded.
+    """The body of a model's upsampling kernel, inlined into it: K×h×w low-resolution ``maps``
+    resized bilinearly to the frame bit for bit as torch's (``rows``/``cols`` from
+    :func:`bilinear_taps`, :func:`torch_lerp`), then ``steps(values, pixel)`` on each frame row,
+    clamped; ``quantize``: ×255, rounded. ``values`` is the row's 3×W B, G, R planes (each uint8 / 255
+    in float64, then float32, as the authors' PIL path), changed in place; ``pixel`` the K×W maps at
+    the row's pixels. Each small row is resized along the columns once (h rows of index gathers, not
+    H) and each stage is a contiguous sweep over a row, so that ``steps`` can run the row's values
+    side by side: their iterations are serial chains that one pixel at a time waits on.
 
     Each model wraps it in its own ``@numba.njit(cache=True, parallel=True)`` function naming its
     ``steps`` (:func:`apply_upsampled_maps` takes that wrapper): numba never caches a function that
     takes a function as an argument, so one shared kernel recompiled in every process (≈ 2.7 s)."""
     r0, r1, rw0, rw1 = rows
     c0, c1, cw0, cw1 = cols
-    for i in numba.prange(bgr.shape[0]):
-        row = np.empty((maps.shape[1], maps.shape[2]), np.float32)
-        pixel = np.empty(maps.shape[2], np.float32)
-        for q in range(maps.shape[1]):
-            for k in range(maps.shape[2]):
-                row[q, k] = rw0[i] * maps[r0[i], q, k] + rw1[i] * maps[r1[i], q, k]
-        for j in range(bgr.shape[1]):
-            for k in range(maps.shape[2]):
-                pixel[k] = cw0[j] * row[c0[j], k] + cw1[j] * row[c1[j], k]
+    count, height, width = maps.shape[0], bgr.shape[0], bgr.shape[1]
+    wide = np.empty((maps.shape[1], count, width), np.float32)  # small row × map × frame column
+    for q in numba.prange(maps.shape[1]):
+        for k in range(count):
+            src, dst = maps[k, q], wide[q, k]
+            for j in range(width):
+                dst[j] = torch_lerp(cw0[j], src[c0[j]], cw1[j], src[c1[j]])
+    for i in numba.prange(height):
+        a, b = rw0[i], rw1[i]
+        top, bottom = wide[r0[i]], wide[r1[i]]
+        pixel = np.empty((count, width), np.float32)
+        for k in range(count):
+            for j in range(width):
+                pixel[k, j] = torch_lerp(a, top[k, j], b, bottom[k, j])
+        values = np.empty((3, width), np.float32)
+        for j in range(width):
             for c in range(3):
-                v = steps(np.float32(bgr[i, j, c] / 255.0), pixel, c)
-                v = min(max(v, np.float32(0)), np.float32(1))
+                values[c, j] = np.float32(bgr[i, j, c] / 255.0)
+        steps(values, pixel)
+        for j in range(width):
+            for c in range(3):
+                v = min(max(values[c, j], np.float32(0)), np.float32(1))
                 out[i, j, c] = np.rint(v * np.float32(255)) if quantize else v
 
 
@@ -104,11 +119,10 @@ def apply_upsampled_maps(kernel, bgr: np.ndarray, maps: tuple, out: np.ndarray) 
     """A model's iteration on uint8 BGR ``bgr`` with its low-resolution ``maps`` (1×K_i×h×w tensors)
     upsampled bilinearly on the fly, clamped to [0, 1]; into ``out`` (H×W×3 BGR: uint8 ×255 rounded,
     or float32). ``kernel(bgr, maps, rows, cols, out, quantize)`` is the model's cached numba
-    function calling :func:`upsample_and_iterate` with its iteration of one value of BGR channel
-    ``c`` given the ΣK_i map values at its pixel. Equals ``upsample_maps`` + ``apply_maps`` up to
-    float rounding."""
-    small = np.ascontiguousarray(torch.cat([m[0] for m in maps], 0).permute(1, 2, 0).cpu().numpy(), np.float32)
-    kernel(bgr, small, bilinear_taps(small.shape[0], bgr.shape[0]), bilinear_taps(small.shape[1], bgr.shape[1]),
+    function calling :func:`upsample_and_iterate` with its iteration of one frame row. Equals
+    ``upsample_maps`` + ``apply_maps`` with torch's bilinear resize, whose arithmetic it repeats."""
+    small = np.ascontiguousarray(torch.cat([m[0] for m in maps], 0).cpu().numpy(), np.float32)
+    kernel(bgr, small, bilinear_taps(small.shape[1], bgr.shape[0]), bilinear_taps(small.shape[2], bgr.shape[1]),
            out, out.dtype == np.uint8)
     return out
 

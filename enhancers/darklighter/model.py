@@ -33,16 +33,19 @@ def _apply_nhwc(x, gains, noise):  # x B×C×H×W; maps B×H×W×8: S ← (S −
 
 
 @numba.njit(cache=True, nogil=True, inline="always")
-def _pixel_steps(v, maps, channel):  # maps: 8 gains then 8 noise values at the pixel, shared by R, G, B
+def _row_steps(values, maps):  # maps: 8 gain then 8 noise rows, shared by B, G, R; values: 3 rows
     half = maps.shape[0] // 2
-    for k in range(half):
-        v = (v - maps[half + k]) * maps[k]
-    return v
+    for c in range(3):
+        v = values[c]
+        for k in range(half):
+            gain, noise = maps[k], maps[half + k]
+            for j in range(v.shape[0]):
+                v[j] = (v[j] - noise[j]) * gain[j]
 
 
 @numba.njit(cache=True, parallel=True, nogil=True)
 def _upsampled_steps(bgr, maps, rows, cols, out, quantize):  # cached: see upsample_and_iterate
-    upsample_and_iterate(_pixel_steps, bgr, maps, rows, cols, out, quantize)
+    upsample_and_iterate(_row_steps, bgr, maps, rows, cols, out, quantize)
 
 
 class MENet(nn.Module):

@@ -41,15 +41,19 @@ MIN_SIDE = 16  # a bounded copy keeps each side >= 16 px (one token)
 
 
 @numba.njit(cache=True, nogil=True, inline="always")
-def _pixel_steps(v, curves, channel):  # curves: 12 values at the pixel, step i's maps at 3i…3i+2 in BGR order
-    for k in range(channel, curves.shape[0], 3):
-        v = v + curves[k] * (v * v - v)
-    return v
+def _row_steps(values, curves):  # curves: 12 rows, step i's maps at 3i…3i+2 in BGR order; values: B, G, R rows
+    for c in range(3):
+        v = values[c]
+        for k in range(c, curves.shape[0], 3):
+            r = curves[k]
+            for j in range(v.shape[0]):
+                x = v[j]
+                v[j] = x + r[j] * (x * x - x)
 
 
 @numba.njit(cache=True, parallel=True, nogil=True)
 def _upsampled_steps(bgr, maps, rows, cols, out, quantize):  # cached: see upsample_and_iterate
-    upsample_and_iterate(_pixel_steps, bgr, maps, rows, cols, out, quantize)
+    upsample_and_iterate(_row_steps, bgr, maps, rows, cols, out, quantize)
 
 
 class LDEnhancer(Enhancer):

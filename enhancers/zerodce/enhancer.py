@@ -23,15 +23,19 @@ ITERATIONS = 8
 
 
 @numba.njit(cache=True, nogil=True, inline="always")
-def _pixel_steps(v, curves, channel):  # curves: 24 values at the pixel, iteration i's R, G, B at 3i…3i+2
-    for k in range(2 - channel, curves.shape[0], 3):  # BGR channel c is RGB channel 2 − c
-        v = v + curves[k] * (v * v - v)
-    return v
+def _row_steps(values, curves):  # curves: 24 rows, iteration i's R, G, B at 3i…3i+2; values: B, G, R rows
+    for c in range(3):
+        v = values[c]
+        for k in range(2 - c, curves.shape[0], 3):  # BGR channel c is RGB channel 2 − c
+            r = curves[k]
+            for j in range(v.shape[0]):
+                x = v[j]
+                v[j] = x + r[j] * (x * x - x)
 
 
 @numba.njit(cache=True, parallel=True, nogil=True)
 def _upsampled_steps(bgr, maps, rows, cols, out, quantize):  # cached: see upsample_and_iterate
-    upsample_and_iterate(_pixel_steps, bgr, maps, rows, cols, out, quantize)
+    upsample_and_iterate(_row_steps, bgr, maps, rows, cols, out, quantize)
 
 
 class DCENet(nn.Module):

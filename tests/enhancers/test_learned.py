@@ -59,6 +59,11 @@ def test_frame_path_upsamples_inside_the_iteration_as_the_plain_module(pair, nig
         expected = plain.enhance_tensor(x)[0].permute(1, 2, 0).numpy()[:, :, ::-1]
     as_float = fast.model.apply_maps_bgr(night_frame, maps, np.empty(night_frame.shape, np.float32))
     assert np.abs(as_float - expected).max() <= 1e-5
+    # on the same maps, torch's resize and iteration: the kernel repeats their arithmetic
+    with torch.inference_mode():
+        resized = [F.interpolate(m, size=night_frame.shape[:2], mode="bilinear", align_corners=False) for m in maps]
+        same_maps = fast.model.apply_maps(x, *resized).clamp(0, 1)[0].permute(1, 2, 0).numpy()[:, :, ::-1]
+    assert np.abs(as_float - same_maps).max() <= 1e-6
     ours, theirs = fast(night_frame), plain(night_frame)
     assert ours.mean() > 2 * night_frame.mean()  # the night frame really is lit
     assert np.abs(ours.astype(int) - theirs).max() <= 1 and (ours != theirs).mean() < 1e-3  # rounding ties only

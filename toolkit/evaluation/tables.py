@@ -20,7 +20,7 @@ import pandas as pd
 
 from toolkit.core.io import atomic_write_text
 from toolkit.evaluation.per_sequence import sequences_table
-from toolkit.evaluation.metrics import NORM_PRECISION, PRECISION, SUCCESS
+from toolkit.evaluation.metrics import METRIC_KEYS, NORM_PRECISION, PRECISION, SUCCESS, TIMING_KEYS
 
 
 def scores_table(report: dict) -> pd.DataFrame:
@@ -28,9 +28,7 @@ def scores_table(report: dict) -> pd.DataFrame:
     for name, run in report["runs"].items():
         o = run["overall"]
         rows.append({"run": name, "tracker": run["tracker"], "enhancer": run["enhancer"] or "",
-                     SUCCESS.key: o[SUCCESS.key], PRECISION.key: o[PRECISION.key],
-                     NORM_PRECISION.key: o[NORM_PRECISION.key], "fps": o["fps"],
-                     "enhancer_ms": o["enhancer_ms"], "tracker_ms": o["tracker_ms"]})
+                     **{key: o[key] for key in METRIC_KEYS + TIMING_KEYS}})
     return pd.DataFrame(rows).sort_values(SUCCESS.key, ascending=False, kind="stable").reset_index(drop=True)
 
 
