@@ -17,6 +17,8 @@ integer), which may land 1 level apart; their share is checked to stay below 1e-
 
 from __future__ import annotations
 
+from contextlib import contextmanager
+
 import json
 import subprocess
 import sys
@@ -191,11 +193,24 @@ def test_without_weights_the_error_says_where_the_authors_publish_them():
                               "enlightengan.authors: weights file not found")
 
 
+@contextmanager
+def _reference_convolution():
+    """torch's reference convolution (im2col + BLAS, oneDNN off) for the block: what
+    ``torch.backends.mkldnn.flags(enabled=False)`` does, without its restoring the TF32 flag, which
+    warns on every CPU-only build."""
+    saved = torch.backends.mkldnn.enabled
+    torch.backends.mkldnn.enabled = False
+    try:
+        yield
+    finally:
+        torch.backends.mkldnn.enabled = saved
+
+
 # --- golden equivalence ---------------------------------------------------------------------------
 
 @pytest.mark.parametrize("suffix", VARIANTS)
 def test_faithful_module_reproduces_the_small_goldens(golden, plain, suffix):
-    with torch.backends.mkldnn.flags(enabled=False):  # torch's reference convolution: im2col + BLAS
+    with _reference_convolution():
         checked = sum(_check_case(golden, plain[suffix], case, suffix) for case in SMALL
                       if _has_variant(golden, case, suffix))
     assert checked == {"": 19, "_acfalse": 9, "_bnrandom": 7}[suffix]
@@ -204,7 +219,7 @@ def test_faithful_module_reproduces_the_small_goldens(golden, plain, suffix):
 def test_intermediate_tensors(golden, plain):
     x, attention = network_input(torch.from_numpy(_rgb(golden, "crop127x127")).permute(2, 0, 1)[None])
     debug: dict = {}
-    with torch.inference_mode(), torch.backends.mkldnn.flags(enabled=False):
+    with torch.inference_mode(), _reference_convolution():
         plain[""].model(x, attention, debug)
     assert np.array_equal(debug["conv1_1_input"].numpy(), golden["crop127x127_debug_conv1_1_input"])
     for name in ("bn5_1_output", "conv10_output"):
