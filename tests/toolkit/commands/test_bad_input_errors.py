@@ -213,7 +213,7 @@ CASES = [
      "w.pth.ckpt: not a training checkpoint (RuntimeError: empty, truncated or another format); delete it"),
     ("train --resume: empty checkpoint", lambda t: train_checkpoint(t, lambda tt: b""), TRAIN, 2,
      "w.pth.ckpt: not a training checkpoint"),
-    ("train --resume: garbage", lambda t: train_checkpoint(t, lambda tt: os.urandom(300)), TRAIN, 2,
+    ("train --resume: garbage", lambda t: train_checkpoint(t, lambda tt: np.random.default_rng(0).bytes(300)), TRAIN, 2,
      "w.pth.ckpt: not a training checkpoint"),
     ("train --resume: a list, not a checkpoint", lambda t: train_checkpoint(t, lambda tt: torch_bytes([1, 2])), TRAIN, 2,
      "w.pth.ckpt: not a training checkpoint of this toolkit"),
