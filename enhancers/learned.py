@@ -56,7 +56,9 @@ def fused_multiply_add(typingctx, a, b, c):
 @numba.njit(inline="always")
 def torch_lerp(w0, p, w1, q):
     """One axis of torch's CPU bilinear interpolation, bit for bit: ``fma(w0, p, w1·q)`` (its
-    upsample kernel interpolates the columns within each of the two rows, then the two rows)."""
+    upsample kernel interpolates the columns within each of the two rows, then the two rows).
+    Measured equal on NCHW float32 maps at one and two threads (torch 2.13); torch's own result for
+    a 3-channel image resized on one thread differs from its two-thread one by an ulp."""
     return fused_multiply_add(w0, p, w1 * q)
 
 

@@ -36,8 +36,9 @@ def benched_weights() -> Optional[str]:
 
 def print_bench(threads: tuple[int, ...], repeat: int) -> bool:
     """Print plain vs fast per size and thread count (best of ``repeat`` rounds, interleaved with the
-    matmul that measures the peak) with their shares of it; False if their float outputs differ by more than 1e-5 or their images by more than
-    one grey level; True when skipped (no weights, no oneDNN)."""
+    matmul that measures the peak) with their shares of it; False if their float outputs differ by
+    more than 1e-5 or their images by more than one grey level; True when skipped (no weights, no
+    oneDNN)."""
     import numba
     import torch
 
