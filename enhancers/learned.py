@@ -117,6 +117,18 @@ def upsample_and_iterate(steps, bgr, maps, rows, cols, out, quantize):
                 out[i, j, c] = np.rint(v * np.float32(255)) if quantize else v
 
 
+@numba.njit(inline="always")
+def quadratic_curve_row(v, curves, first):
+    """Zero-DCE's curve x ← x + r·(x² − x) (x·x is torch.pow(x, 2)) on one channel's row ``v`` in
+    place, once per map ``curves[first], curves[first + 3], …`` (one map row per step): the steps
+    of the models whose maps hold one value per step and channel, channels interleaved by three."""
+    for k in range(first, curves.shape[0], 3):
+        r = curves[k]
+        for j in range(v.shape[0]):
+            x = v[j]
+            v[j] = x + r[j] * (x * x - x)
+
+
 def apply_upsampled_maps(kernel, bgr: np.ndarray, maps: tuple, out: np.ndarray) -> np.ndarray:
     """A model's iteration on uint8 BGR ``bgr`` with its low-resolution ``maps`` (1×K_i×h×w tensors)
     upsampled bilinearly on the fly, clamped to [0, 1]; into ``out`` (H×W×3 BGR: uint8 ×255 rounded,

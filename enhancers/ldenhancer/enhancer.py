@@ -31,7 +31,7 @@ import torch.nn.functional as F
 from enhancers.base import TRACKING_MAP_SIZE, Enhancer, require_weights
 from enhancers.ldenhancer.fast import FastCurves
 from enhancers.ldenhancer.model import CURVE_STEPS, LDEnhancerNet, pad
-from enhancers.learned import apply_upsampled_maps, upsample_and_iterate
+from enhancers.learned import apply_upsampled_maps, quadratic_curve_row, upsample_and_iterate
 from toolkit.core.errors import ToolkitError
 from toolkit.core.weights import load_weights
 
@@ -43,12 +43,7 @@ MIN_SIDE = 16  # a bounded copy keeps each side >= 16 px (one token)
 @numba.njit(cache=True, nogil=True, inline="always")
 def _row_steps(values, curves):  # curves: 12 rows, step i's maps at 3i…3i+2 in BGR order; values: B, G, R rows
     for c in range(3):
-        v = values[c]
-        for k in range(c, curves.shape[0], 3):
-            r = curves[k]
-            for j in range(v.shape[0]):
-                x = v[j]
-                v[j] = x + r[j] * (x * x - x)
+        quadratic_curve_row(values[c], curves, c)
 
 
 @numba.njit(cache=True, parallel=True, nogil=True)

@@ -17,7 +17,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from enhancers.learned import LearnedEnhancer, apply_upsampled_maps, upsample_and_iterate
+from enhancers.learned import LearnedEnhancer, apply_upsampled_maps, quadratic_curve_row, upsample_and_iterate
 
 ITERATIONS = 8
 
@@ -25,12 +25,7 @@ ITERATIONS = 8
 @numba.njit(cache=True, nogil=True, inline="always")
 def _row_steps(values, curves):  # curves: 24 rows, iteration i's R, G, B at 3i…3i+2; values: B, G, R rows
     for c in range(3):
-        v = values[c]
-        for k in range(2 - c, curves.shape[0], 3):  # BGR channel c is RGB channel 2 − c
-            r = curves[k]
-            for j in range(v.shape[0]):
-                x = v[j]
-                v[j] = x + r[j] * (x * x - x)
+        quadratic_curve_row(values[c], curves, 2 - c)  # BGR channel c is RGB channel 2 − c
 
 
 @numba.njit(cache=True, parallel=True, nogil=True)
